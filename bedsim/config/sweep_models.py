@@ -10,13 +10,17 @@ A sweep file holds two tables:
       tau_star = [0.05, 0.1, 0.2]   # or shear_stress = [...] (Pa), not both
       restitution = [0.2, 0.5]
       shelter_length = [4.0, 8.0]   # shelter.length, in grain diameters
-      seed = [0, 1]
+      seed = [0, 1]                 # run.seed: only the saltation scene draws from it
+      bed_seed = [1, 2, 3]          # bed.seed: replicates, each over its own settled bed
       out = "runs/sweeps/fig10"      # default runs/sweep-<sweep hash>
 
 The runs are the cartesian product of the lists given, in the order of `SWEPT_FIELDS`
 (the first list varies slowest), each list in the order written; a list left out keeps
 the base's value. `bedsim.sweep.expand.expand` turns a sweep into its runs. All runs
-share the base's ``[bed]`` and ``[fluid]``, hence one stored bed.
+share the base's ``[bed]`` and ``[fluid]``, hence one stored bed, except that each
+``bed_seed`` settles its own bed (the base's bed spec with that seed), which is how a
+transport run is replicated: a transport run draws no random numbers, so ``seed``
+alone gives the same run again under another id.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from pydantic import Field, ValidationInfo, field_validator, model_validator
 from bedsim.config.base import StrictModel, cross_field_error
 from bedsim.config.introspect import unit_of
 from bedsim.config.io import spec_hash
+from bedsim.config.models import BedSpec
 from bedsim.config.run_models import (
     CollisionSpec,
     FlowSpec,
@@ -46,6 +51,7 @@ SWEPT_FIELDS: dict[str, tuple[str, str]] = {
     "restitution": ("collisions", "restitution"),
     "shelter_length": ("shelter", "length"),
     "seed": ("run", "seed"),
+    "bed_seed": ("bed", "seed"),
 }
 """Each ``[sweep]`` list and the run config field (table, key) it sets, in product order."""
 
@@ -78,7 +84,11 @@ class SweepSpec(StrictModel):
         "Restitution coefficients Rn of the runs (collisions.restitution) (1)")
     shelter_length: list[_items_like(ShelterSpec, "length")] | None = _values(
         "Wake cone lengths of the runs (shelter.length), in grain diameters (1)")
-    seed: list[_items_like(RunSpec, "seed")] | None = _values("Random seeds of the runs (run.seed) (1)")
+    seed: list[_items_like(RunSpec, "seed")] | None = _values(
+        "Random seeds of the runs (run.seed; a transport run draws none: replicate with bed_seed) (1)")
+    bed_seed: list[_items_like(BedSpec, "seed")] | None = _values(
+        "Seeds of the settled beds (bed.seed), one stored bed each: replicates of every run (1)",
+        "unique values; the base's [bed] must be a bed spec, not a bed file")
     out: Path | None = Field(
         None,
         strict=False,
@@ -116,6 +126,15 @@ class SweepConfig(StrictModel):
 
     base: RunConfig = Field(default_factory=RunConfig, description="The run every swept run starts from")
     sweep: SweepSpec = Field(default_factory=SweepSpec, description="The values swept and the folder")
+
+    @model_validator(mode="after")
+    def _bed_seed_needs_a_bed_spec(self) -> SweepConfig:
+        """bed_seed settles beds from the base's bed spec: a bed file has no spec to reseed."""
+        if self.sweep.bed_seed is not None and not isinstance(self.base.bed, BedSpec):
+            raise cross_field_error("sweep.bed_seed", self.sweep.bed_seed,
+                                    "needs [base.bed] to be a bed spec (grain_count, seed, ...), "
+                                    "not a bed file: a stored bed cannot be settled again with another seed")
+        return self
 
     def folder(self) -> Path:
         """The sweep folder: ``[sweep] out``, else runs/sweep-<sweep hash>."""

@@ -3,7 +3,7 @@
 Each run folder gives one row: its id (the hash of its config.toml), the swept values
 read from config.toml, and the results read from summary.json. A folder without a
 summary.json holds an unfinished run. The table is sorted by tau_star, then
-restitution, shelter length and seed, and written as netCDF (CF attributes) or CSV.
+restitution, shelter length, seed and bed seed, and written as netCDF (CF attributes) or CSV.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ __all__ = ["SeriesVariable", "SERIES_VARIABLES", "SORT_ORDER", "RUN_DIMENSION", 
 RUN_DIMENSION = "run"
 """The dimension of the collected table: one entry per run."""
 
-SORT_ORDER = ("tau_star", "restitution", "shelter_length", "seed", "run_id")
-"""The rows' order: by tau_star, then restitution, shelter length, seed (and run id)."""
+SORT_ORDER = ("tau_star", "restitution", "shelter_length", "seed", "bed_seed", "run_id")
+"""The rows' order: by tau_star, then restitution, shelter length, seed, bed seed (and run id)."""
 
 Say = Callable[[str], None]
 
@@ -80,6 +80,10 @@ SERIES_VARIABLES: tuple[SeriesVariable, ...] = (
                    lambda config, summary: config.shelter.length),
     SeriesVariable("seed", "1", "seed of the random generator of the run", "i8",
                    lambda config, summary: config.run.seed),
+    SeriesVariable("bed_seed", "1", "seed of the settled bed (-1: a bed file named by its hash)", "i8",
+                   lambda config, summary: getattr(config.bed, "seed", -1)),
+    SeriesVariable("bed_hash", None, "content hash of the settled bed's spec", "str",
+                   lambda config, summary: summary.get("bed_hash", "")),
     SeriesVariable("phi_mean", "1", "dimensionless bedload transport rate, mean over equilibrium",
                    "f8", _result("phi_mean")),
     SeriesVariable("phi_stderr", "1", "standard error of phi_mean (batch means)", "f8",
@@ -159,7 +163,7 @@ def collect_runs(paths: Iterable[Path], *, strict: bool = False, say: Say = lamb
         rows.append({v.name: v.read(config, summary) for v in SERIES_VARIABLES})
     if not rows:
         raise BedsimError("no finished run to collect")
-    rows.sort(key=lambda row: tuple(_number(row[k]) if k != "run_id" else row[k] for k in SORT_ORDER))
+    rows.sort(key=lambda row: tuple(row[k] if k == "run_id" else _number(row[k]) for k in SORT_ORDER))
     data = {}
     for variable in SERIES_VARIABLES:
         column = [row[variable.name] for row in rows]

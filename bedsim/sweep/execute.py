@@ -7,8 +7,8 @@ one continues from its last checkpoint (or starts again if it had none). So a ki
 sweep, run again, finishes only what is missing. The sweep folder holds sweep.toml, the
 normalised sweep spec, and refuses a sweep of another spec.
 
-Before any worker starts, the shared bed is loaded (settled and stored first if it is
-missing) and, when runs go to other processes, every kernel a run calls is compiled or
+Before any worker starts, the shared bed (one per bed seed) is loaded (settled and
+stored first if it is missing) and, when runs go to other processes, every kernel a run calls is compiled or
 loaded from the numba cache here, so that the workers load compiled code from the
 cache instead of each compiling it at the same time.
 
@@ -208,6 +208,29 @@ def _on_dask(pending: Sequence[SweptRun], client, runs_dir: Path, cwd: str) -> R
         yield futures[future], future.result()
 
 
+def _obtain_beds(pending: Sequence[SweptRun], runs_dir: Path, say: Say, progress) -> list[StoredBed]:
+    """Every distinct bed the pending runs stand on (one per bed seed), each loaded, or
+    settled and stored first, here, before any worker starts."""
+    beds: dict[str, StoredBed] = {}
+    for run in pending:
+        key = normalised_toml(run.config.bed)
+        if key not in beds:
+            beds[key] = obtain_bed(run.config, runs_dir, say=say, progress=progress)
+    return list(beds.values())
+
+
+def longest_first(runs: Sequence[SweptRun]) -> list[SweptRun]:
+    """``runs`` in the order to hand them to parallel workers: the highest bed shear
+    stress (the most moving grains, the longest run) first, so that no long run starts
+    last and leaves the other workers idle; ties keep their sweep order. All runs of
+    one sweep give their stress the same way (tau_star or shear_stress) over one bed
+    material, so either orders them."""
+    def stress(run: SweptRun) -> float:
+        flow = run.config.flow  # one sweep gives every run its stress the same way
+        return flow.shear_stress if flow.shear_stress is not None else flow.tau_star
+    return sorted(runs, key=lambda run: -stress(run))
+
+
 def _number_text(value: Any) -> str:
     """A summary number for people (4 significant digits; None and NaN as nan)."""
     return "nan" if value is None else f"{value:.4g}"
@@ -257,14 +280,14 @@ def run_sweep(sweep: SweepConfig, runs: Sequence[SweptRun], *, workers: int = 1,
         return [outcomes[run.run_id] for run in runs]
     client = _dask_client(scheduler) if scheduler is not None else None
     try:
-        bed = obtain_bed(pending[0].config, runs_dir, say=say, progress=bed_progress)
+        beds = _obtain_beds(pending, runs_dir, say, bed_progress)
         _claim_sweep_folder(sweep, folder)
         if client is not None:
-            warm_kernels(pending[0].config, bed)
-            results = _on_dask(pending, client, runs_dir, cwd)
+            warm_kernels(pending[0].config, beds[0])
+            results = _on_dask(longest_first(pending), client, runs_dir, cwd)
         elif workers > 1 and len(pending) > 1:
-            warm_kernels(pending[0].config, bed)
-            results = _in_local_processes(pending, workers, runs_dir, cwd)
+            warm_kernels(pending[0].config, beds[0])
+            results = _in_local_processes(longest_first(pending), workers, runs_dir, cwd)
         else:
             results = _in_this_process(pending, runs_dir, cwd, say)
         for run, (status, value) in results:
