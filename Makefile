@@ -5,14 +5,18 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: setup test bench demo clean
+BEDSIM := $(VENV)/bin/bedsim
+SERIES := runs/series
+WORKERS ?= 2
+
+.PHONY: setup test bench demo validate clean
 
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,plot]'
 	touch $(STAMP)
 
 test: $(STAMP)
@@ -23,7 +27,25 @@ bench: $(STAMP)
 	$(PY) -m bedsim.bench_transport
 
 demo: $(STAMP)
-	$(VENV)/bin/bedsim run configs/demo.toml --out runs/demo --overwrite
+	$(BEDSIM) run configs/demo.toml --out runs/demo --overwrite
+
+# The paper's figures 6-12 over its 50,000-grain bed: the three sweeps (a killed one
+# resumes where it stopped), their table, the plots and the report under docs/.
+validate: $(STAMP)
+	$(BEDSIM) sweep configs/fig10.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) sweep configs/fig11.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) sweep configs/fig12.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) collect $(SERIES)/fig10 $(SERIES)/fig11 $(SERIES)/fig12 --strict --overwrite \
+	    -o $(SERIES)/series.nc --csv docs/series.csv
+	$(BEDSIM) plot transport $(SERIES)/series.nc -o docs/fig10.png --overwrite
+	$(BEDSIM) plot sensitivity $(SERIES)/series.nc --by restitution -o docs/fig11.png --overwrite
+	$(BEDSIM) plot sensitivity $(SERIES)/series.nc --by shelter_length -o docs/fig12.png --overwrite
+	$(BEDSIM) plot timeseries $$($(BEDSIM) sweep configs/fig10.toml --dry-run | $(PY) -c \
+	    'import json, sys; print(next(r["out_dir"] for r in map(json.loads, sys.stdin) if r["tau_star"] == 0.15 and r["bed_seed"] == 20040615))') \
+	    -o docs/fig6-7.png --overwrite
+	$(BEDSIM) run configs/saltation.toml --out runs/saltation --overwrite > /dev/null
+	$(BEDSIM) plot trajectory runs/saltation --until 1.5 -o docs/fig9.png --overwrite
+	$(BEDSIM) report $(SERIES)/series.nc -o docs/series.md --overwrite
 
 clean:
 	rm -rf $(VENV) .numba_cache .pytest_cache

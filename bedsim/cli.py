@@ -24,26 +24,34 @@ Commands::
                                   run the stiff and extreme scenes, fail loudly
     bedsim laws --tau-star VALUES [--law NAME ...] [--json]
                                   tabulate the empirical bedload transport laws
+    bedsim plot transport|sensitivity|timeseries|trajectory ... -o FIG.png
+                                  draw the figures (see bedsim.cli_plot)
+    bedsim report SERIES.nc... [-o FILE.md]
+                                  the Markdown report of a collected series
 """
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import os
 import shlex
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any
 
 import numpy as np
 import typer
 
 import bedsim
 from bedsim.bed.store import DIAGNOSTIC_PREFIX, bed_cache_path, read_bed, write_bed
+from bedsim.cli_plot import plot_app, report_command
+from bedsim.cli_support import EXIT_USER_ERROR
+from bedsim.cli_support import check_output_file as _check_output_file
+from bedsim.cli_support import reports_errors as _reports_errors
+from bedsim.cli_support import say as _say
 from bedsim.config.io import (
     bed_spec_hash,
     load_config,
@@ -54,16 +62,12 @@ from bedsim.config.io import (
 from bedsim.config.models import SettleConfig
 from bedsim.config.reference import config_reference_markdown
 from bedsim.config.run_models import BedFileRef
-from bedsim.errors import BedFileError, BedsimError, OutputExistsError
+from bedsim.errors import BedFileError, BedsimError
 from bedsim.laws import TRANSPORT_LAWS, evaluate_laws
 from bedsim.progress import ProgressBar
 
-__all__ = ["app", "EXIT_USER_ERROR"]
+__all__ = ["EXIT_USER_ERROR", "app"]
 
-EXIT_USER_ERROR = 2
-"""Exit status for a refused config, bed file or output path (and for usage errors)."""
-
-CommandT = TypeVar("CommandT", bound=Callable[..., Any])
 
 app = typer.Typer(
     name="bedsim",
@@ -88,25 +92,6 @@ app.add_typer(check_app, name="check")
 
 EXIT_CHECK_FAILED = 1
 """Exit status when a numerical check fails."""
-
-
-def _say(message: str) -> None:
-    """Write one human message line to stderr."""
-    print(message, file=sys.stderr, flush=True)
-
-
-def _reports_errors(command: CommandT) -> CommandT:
-    """Turn a BedsimError raised by `command` into ``bedsim: error: ...`` and exit 2."""
-
-    @functools.wraps(command)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return command(*args, **kwargs)
-        except BedsimError as error:
-            _say(f"bedsim: error: {error}")
-            raise typer.Exit(EXIT_USER_ERROR) from None
-
-    return wrapper  # type: ignore[return-value]
 
 
 def _show_version(value: bool) -> None:
@@ -155,19 +140,6 @@ def config_reference(
     from bedsim.config.run_models import RunConfig
 
     sys.stdout.write(config_reference_markdown(RunConfig if run_spec else SettleConfig))
-
-
-def _check_output_file(path: Path, overwrite: bool) -> None:
-    """Refuse an --out target that exists (without --overwrite) or cannot be created."""
-    if path.is_dir():
-        raise BedsimError(f"{path} is a directory: give a file name for --out")
-    if path.exists() and not overwrite:
-        raise OutputExistsError(path)
-    folder = path.parent
-    if not folder.is_dir():
-        raise BedsimError(f"{path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise BedsimError(f"{path}: folder {folder} is not writable")
 
 
 def _check_cache_folder(folder: Path) -> None:
@@ -582,7 +554,11 @@ def converge(
     """Error against run time: single-grain ladders (settling; saltation bouncing on the
     plane) against a 10 us reference, the transport rate at a ladder of steps beside its
     standard error, and the standard error of phi against a run's duration."""
-    from bedsim.numerics.convergence import duration_ladder, single_grain_ladder, transport_ladder
+    from bedsim.numerics.convergence import (
+        duration_ladder,
+        single_grain_ladder,
+        transport_ladder,
+    )
 
     out = [_ladder_table("Settling: one 4 mm grain, 0.512 s in still water; error of its height (m)",
                          single_grain_ladder("settling"), ["velocity_error_m_s"]),
@@ -763,3 +739,7 @@ def laws(
         print(json.dumps(record, allow_nan=False))
     else:
         sys.stdout.write(_laws_table(shields_stress, transport))
+
+
+app.command("report")(report_command)
+app.add_typer(plot_app, name="plot")

@@ -59,7 +59,11 @@ class ProgressBar:
         return f"{self.label}: {fraction:4.0%} {counted} {elapsed:.0f} s"
 
     def __call__(self, done: int, total: int) -> None:
-        """Report that `done` of `total` items are finished."""
+        """Report that `done` of `total` items are finished; a count that falls back
+        (or a new total) starts a new task on the same bar, e.g. the next of several beds."""
+        if self._last is not None and (done < self._last[0] or total != self._last[1]):
+            self._last_decile = -1
+            self.started = time.monotonic()
         self._last = (done, total)
         if self.tty:
             now = time.monotonic()

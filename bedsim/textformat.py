@@ -1,4 +1,5 @@
-"""Writing values briefly and as TOML would, for one-line messages and reference tables."""
+"""Writing values briefly and as TOML would, for one-line messages and reference tables,
+and Markdown tables."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import json
 import math
 from typing import Any
 
-__all__ = ["format_number", "toml_value"]
+__all__ = ["format_number", "toml_value", "markdown_table"]
 
 
 def format_number(value: float | int) -> str:
@@ -42,3 +43,12 @@ def toml_value(value: Any, limit: int = 60) -> str:
     else:
         text = str(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table of ``rows`` (cells already written) under ``header``; a "|" in a
+    cell is escaped."""
+    def line(cells: list[str]) -> str:
+        return "| " + " | ".join(str(c).replace("|", "\\|").replace("\n", " ") for c in cells) + " |"
+
+    return "\n".join([line(header), "|" + "---|" * len(header), *map(line, rows)]) + "\n"

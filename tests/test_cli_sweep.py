@@ -269,7 +269,8 @@ def test_collect_writes_a_sorted_table_with_units_and_a_csv(workdir: Path, refer
         assert rows[0] == [v.name for v in SERIES_VARIABLES]
         assert len(rows) == N_RUNS + 1
         assert [row[0] for row in rows[1:]] == [str(x) for x in ds["run_id"].values]
-        assert [float(row[6]) for row in rows[1:]] == list(ds["phi_mean"].values)
+        phi_column = rows[0].index("phi_mean")
+        assert [float(row[phi_column]) for row in rows[1:]] == list(ds["phi_mean"].values)
     # the run folders one by one, in any order, give the same table
     folders = sorted((p for p in reference.iterdir() if p.is_dir()), reverse=True)
     assert_same_results(table(*folders, reference), table(reference))
@@ -297,3 +298,19 @@ def test_collect_leaves_out_an_unfinished_run_unless_strict(workdir: Path, refer
     missing = invoke("collect", "nowhere", "-o", "x.nc")
     assert missing.exit_code == 2
     assert_one_line_error(missing.stderr, "nowhere does not exist")
+
+
+def test_bed_seeds_settle_one_bed_each_and_collect_tells_them_apart(workdir: Path) -> None:
+    (workdir / "beds.toml").write_text(
+        "[base.bed]\ngrain_count = 200\nlength_x = 0.03\nlength_y = 0.03\n"
+        "[base.bed.settling]\nbatch_size = 100\n"
+        "[base.flow]\ntau_star = 0.3\n[base.run]\nduration = 0.2\noutput_interval = 0.05\n"
+        '[sweep]\nbed_seed = [1, 2]\nout = "beds"\n')
+    result = invoke("sweep", "beds.toml", "--workers", "2")
+    assert_ran(result)
+    assert len(list((workdir / "runs" / "beds").glob("*.nc"))) == 2, "one stored bed per seed"
+    assert result.stderr.count("settling: 100%") == 2, "each bed's settling is reported"
+    collected = table(workdir / "beds")
+    assert list(collected["bed_seed"].values) == [1, 2]
+    assert len(set(collected["bed_hash"].values)) == 2
+    assert collected["phi_mean"].values[0] != collected["phi_mean"].values[1], "replicates differ"

@@ -12,6 +12,7 @@ from bedsim.config.io import load_config, normalised_toml, spec_hash, validate_c
 from bedsim.config.run_models import RunConfig
 from bedsim.config.sweep_models import SWEPT_FIELDS, SweepConfig, sweep_hash
 from bedsim.errors import ConfigError
+from bedsim.sweep.execute import longest_first
 from bedsim.sweep.expand import expand
 
 pytestmark = pytest.mark.contract
@@ -159,3 +160,40 @@ def test_the_sweep_spec_round_trips_through_its_normalised_toml(tmp_path: Path) 
     sweep = load(tmp_path, SPEC + 'out = "x/y"\n')
     again = validate_config(tomllib.loads(normalised_toml(sweep)), SweepConfig)
     assert again == sweep and spec_hash(again) == spec_hash(sweep)
+
+
+BED_SEED_SPEC = """
+[base.bed]
+grain_count = 200
+length_x = 0.03
+length_y = 0.03
+[base.flow]
+shear_stress = 15.0
+[sweep]
+shear_stress = [5.0, 20.0, 10.0]
+bed_seed = [1, 2]
+"""
+
+
+def test_bed_seeds_replicate_every_run_over_its_own_bed(tmp_path: Path) -> None:
+    runs = expand(load(tmp_path, BED_SEED_SPEC))
+    assert [run.swept for run in runs] == [{"shear_stress": s, "bed_seed": b}
+                                           for s in (5.0, 20.0, 10.0) for b in (1, 2)]
+    assert [run.config.bed.seed for run in runs] == [1, 2] * 3
+    assert len({run.run_id for run in runs}) == 6
+    assert len({spec_hash(run.config.bed) for run in runs}) == 2, "one bed per seed, shared by its runs"
+    assert list(SWEPT_FIELDS)[-1] == "bed_seed"
+
+
+def test_parallel_workers_get_the_longest_runs_first(tmp_path: Path) -> None:
+    runs = expand(load(tmp_path, BED_SEED_SPEC))
+    ordered = longest_first(runs)
+    assert [run.swept["shear_stress"] for run in ordered] == [20.0, 20.0, 10.0, 10.0, 5.0, 5.0]
+    assert [run.swept["bed_seed"] for run in ordered] == [1, 2] * 3, "ties keep their sweep order"
+
+
+def test_bed_seeds_need_a_bed_spec_not_a_bed_file(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as refused:
+        load(tmp_path, SPEC + "bed_seed = [1, 2]\n")
+    message = str(refused.value)
+    assert "sweep.bed_seed" in message and "bed spec" in message and "\n" not in message

@@ -287,7 +287,9 @@ class Outputs:
                 made.tracks = TimeSeriesWriter.create(
                     out_dir / "trajectories.nc", TRAJECTORY_VARIABLES,
                     fixed_dims={"tracked": int(scene.tracked.size)},
-                    attributes={"tracked_grains": ",".join(str(int(i)) for i in scene.tracked)},
+                    attributes={"tracked_grains": ",".join(str(int(i)) for i in scene.tracked),
+                                "domain_length_x": float(scene.grains.geometry[3]),
+                                "domain_length_y": float(scene.grains.geometry[4])},
                     title="bedsim grain trajectories", command=command)
             if plan.snapshot_steps:
                 made.snapshots = TimeSeriesWriter.create(

@@ -29,7 +29,7 @@ from bedsim.errors import BedsimError
 from bedsim.output.timeseries import history_entry
 
 __all__ = ["SeriesVariable", "SERIES_VARIABLES", "SORT_ORDER", "RUN_DIMENSION", "find_run_folders",
-           "collect_runs", "write_series_netcdf", "write_series_csv"]
+           "collect_runs", "write_series_netcdf", "write_series_csv", "read_series"]
 
 RUN_DIMENSION = "run"
 """The dimension of the collected table: one entry per run."""
@@ -211,3 +211,28 @@ def write_series_csv(series: xr.Dataset, path: Path) -> None:
     for k in range(series.sizes[RUN_DIMENSION]):
         writer.writerow([_csv_cell(series[name].values[k]) for name in names])
     write_text_atomic(path, text.getvalue())
+
+
+def read_series(paths: Iterable[Path]) -> xr.Dataset:
+    """The collected tables in netCDF files ``paths`` (written by `write_series_netcdf`)
+    as one table along ``run``; a run found in two files is taken once. BedsimError (one
+    line naming the file) for a missing file or one that is not such a table."""
+    tables = []
+    for path in paths:
+        if not Path(path).is_file():
+            raise BedsimError(f"series {path} does not exist")
+        try:
+            with xr.open_dataset(path, engine="netcdf4") as opened:
+                table = opened.load()
+        except (OSError, ValueError, RuntimeError) as error:
+            raise BedsimError(f"series {path} is not a readable netCDF file ({error})") from None
+        missing = [v.name for v in SERIES_VARIABLES if v.name not in table]
+        if RUN_DIMENSION not in table.dims or missing:
+            raise BedsimError(f"series {path} is not a table written by bedsim collect "
+                              f"(missing: {', '.join(missing) or RUN_DIMENSION})")
+        tables.append(table[[v.name for v in SERIES_VARIABLES]])
+    if not tables:
+        raise BedsimError("no series file given")
+    series = xr.concat(tables, dim=RUN_DIMENSION)
+    _, first = np.unique(series["run_id"].values.astype(str), return_index=True)
+    return series.isel({RUN_DIMENSION: np.sort(first)})

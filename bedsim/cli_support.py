@@ -1,0 +1,54 @@
+"""What every ``bedsim`` command shares: the exit status of a refused input, the one-line
+error report, messages to stderr and the check of an output file."""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import typer
+
+from bedsim.errors import BedsimError, OutputExistsError
+
+__all__ = ["EXIT_USER_ERROR", "check_output_file", "reports_errors", "say"]
+
+EXIT_USER_ERROR = 2
+"""Exit status for a refused config, bed file or output path (and for usage errors)."""
+
+CommandT = TypeVar("CommandT", bound=Callable[..., Any])
+
+
+def say(message: str) -> None:
+    """Write one human message line to stderr."""
+    print(message, file=sys.stderr, flush=True)
+
+
+def reports_errors(command: CommandT) -> CommandT:
+    """Turn a BedsimError raised by `command` into ``bedsim: error: ...`` and exit 2."""
+
+    @functools.wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except BedsimError as error:
+            say(f"bedsim: error: {error}")
+            raise typer.Exit(EXIT_USER_ERROR) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def check_output_file(path: Path, overwrite: bool) -> None:
+    """Refuse an --out target that exists (without --overwrite) or cannot be created."""
+    if path.is_dir():
+        raise BedsimError(f"{path} is a directory: give a file name for --out")
+    if path.exists() and not overwrite:
+        raise OutputExistsError(path)
+    folder = path.parent
+    if not folder.is_dir():
+        raise BedsimError(f"{path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise BedsimError(f"{path}: folder {folder} is not writable")

@@ -1,0 +1,1 @@
+"""The figures of bedsim (`figures`), drawn with matplotlib, the ``bedsim[plot]`` extra."""

@@ -1,0 +1,111 @@
+"""The analysis of a collected series (bedsim.report.series) and its Markdown report,
+on tables built by hand whose answers are known."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bedsim.laws import phi_meyer_peter_mueller_1948
+from bedsim.report.series import (
+    high_stress_slope,
+    law_ratios,
+    log_slopes,
+    sensitivity,
+    series_points,
+    transport_threshold,
+)
+from bedsim.report.table import series_report
+
+PAPER_SEED = 20040615
+
+
+def table(rows: list[tuple[float, float, float, int, float]], stderr: float = 0.01) -> xr.Dataset:
+    """A collected series of (tau*, Rn, shelter length, bed seed, phi) rows; phi_stderr
+    is ``stderr`` times phi, the wall time 30 s a run."""
+    tau, rn, length, seed, phi = map(np.array, zip(*rows, strict=True))
+    columns = {"tau_star": tau, "shear_stress": 64.7 * tau, "restitution": rn, "shelter_length": length,
+               "bed_seed": seed.astype(np.int64), "phi_mean": phi, "phi_stderr": stderr * phi,
+               "wall_time_s": np.full(tau.size, 30.0), "run_id": np.array([f"r{k}" for k in range(tau.size)])}
+    return xr.Dataset({name: ("run", values) for name, values in columns.items()})
+
+
+def power_law(tau: float) -> float:
+    """phi = 3 tau*^1.7 (1)."""
+    return 3.0 * tau ** 1.7
+
+
+def test_replicate_beds_make_one_point_with_their_standard_error() -> None:
+    series = table([(0.2, 0.5, 8.0, 1, 0.30), (0.2, 0.5, 8.0, 2, 0.36), (0.2, 0.5, 8.0, 3, 0.33),
+                    (0.4, 0.5, 8.0, 1, 0.80), (0.2, 0.7, 8.0, 1, 9.0)])
+    low, high = series_points(series, restitution=0.5, shelter_length=8.0)
+    assert low.tau_star == 0.2 and low.replicates == 3 and low.error_from == "beds"
+    assert low.phi_mean == pytest.approx(0.33)
+    assert low.phi_error == pytest.approx(np.std([0.30, 0.36, 0.33], ddof=1) / math.sqrt(3))
+    assert low.phi_runs == {1: 0.30, 2: 0.36, 3: 0.33}
+    assert high.replicates == 1 and high.error_from == "batch means"
+    assert high.phi_error == pytest.approx(0.01 * 0.80), "one bed: the run's own batch-means error"
+    only_bed_two = series_points(series, restitution=0.5, bed_seeds=[2])
+    assert [p.phi_mean for p in only_bed_two] == [0.36]
+
+
+def test_transport_starts_above_the_last_still_point() -> None:
+    # a flicker at 0.04 does not count: transport starts where it stays above the floor
+    phi = {0.03: 0.0, 0.04: 3e-4, 0.05: 0.0, 0.06: 5e-5, 0.08: 2e-3, 0.1: 1e-2}
+    points = series_points(table([(t, 0.5, 8.0, 1, p) for t, p in phi.items()]))
+    assert transport_threshold(points) == (0.06, 0.08)
+    assert transport_threshold(points, floor=1e-5) == (0.05, 0.06)
+    moving = series_points(table([(t, 0.5, 8.0, 1, 1e-3) for t in (0.1, 0.2)]))
+    assert transport_threshold(moving) == (None, 0.1)
+    still = series_points(table([(t, 0.5, 8.0, 1, 0.0) for t in (0.1, 0.2)]))
+    assert transport_threshold(still) == (0.2, None)
+
+
+def test_a_power_law_has_its_exponent_as_every_slope() -> None:
+    taus = (0.03, 0.1, 0.3, 0.45, 0.6)
+    points = series_points(table([(t, 0.5, 8.0, 1, power_law(t)) for t in taus]))
+    slopes = log_slopes(points)
+    assert [(a, b) for a, b, _ in slopes] == list(zip(taus, taus[1:], strict=False))
+    assert all(s == pytest.approx(1.7) for _, _, s in slopes)
+    slope, used = high_stress_slope(points)
+    assert used == 3 and slope == pytest.approx(1.7)
+    assert math.isnan(high_stress_slope(points, tau_from=0.59)[0]), "one point gives no slope"
+
+
+def test_the_ratio_to_a_law_is_one_where_the_model_is_that_law() -> None:
+    taus = (0.03, 0.1, 0.3)
+    points = series_points(table([(t, 0.5, 8.0, 1, float(phi_meyer_peter_mueller_1948(t))) for t in taus]))
+    ratio = law_ratios(points, ["meyer_peter_mueller_1948"])["meyer_peter_mueller_1948"]
+    assert math.isnan(ratio[0]), "both give no transport below the law's threshold"
+    np.testing.assert_allclose(ratio[1:], 1.0)
+    moving = series_points(table([(0.03, 0.5, 8.0, 1, 1e-3)]))
+    assert math.isinf(law_ratios(moving, ["meyer_peter_mueller_1948"])["meyer_peter_mueller_1948"][0])
+
+
+def test_sensitivity_compares_the_values_at_common_tau_star_over_one_bed() -> None:
+    rows = [(0.1, 0.2, 8.0, PAPER_SEED, 0.02), (0.1, 0.5, 8.0, PAPER_SEED, 0.03),
+            (0.1, 0.7, 8.0, PAPER_SEED, 0.04), (0.2, 0.5, 8.0, PAPER_SEED, 0.2),  # 0.2: Rn 0.5 only
+            (0.1, 0.5, 8.0, 1, 5.0),  # another bed: left out
+            (0.1, 0.2, 16.0, PAPER_SEED, 7.0)]  # another shelter length: left out
+    (row,) = sensitivity(table(rows), "restitution", {"shelter_length": 8.0}, PAPER_SEED)
+    assert row.tau_star == 0.1 and row.phi == {0.2: 0.02, 0.5: 0.03, 0.7: 0.04}
+    assert row.spread == pytest.approx((0.04 - 0.02) / 0.03)
+    with pytest.raises(ValueError, match="restitution, shelter_length"):
+        sensitivity(table(rows), "density", {}, PAPER_SEED)
+
+
+def test_the_report_states_threshold_slope_ratios_and_sensitivities() -> None:
+    taus = (0.03, 0.05, 0.1, 0.3, 0.45, 0.6)
+    rows = [(t, 0.5, 8.0, seed, power_law(t) if t > 0.05 else 0.0) for t in taus for seed in (PAPER_SEED, 1)]
+    rows += [(t, rn, 8.0, PAPER_SEED, 1.1 * power_law(t)) for t in (0.1, 0.3) for rn in (0.2, 0.7)]
+    text = series_report(table(rows), bed_seed=PAPER_SEED)
+    assert "Transport starts between τ* = 0.05" in text and "and τ* = 0.1 " in text
+    assert "over τ* ≥ 0.3 (3 points) is 1.70" in text
+    assert "| 0.3 | 19.4 | " + f"{power_law(0.3):.4g}" + " | 0 (2) |" in text, "two equal beds: no spread"
+    assert "### Sensitivity to restitution" in text and "| 0.1 | " in text
+    assert "Sensitivity to shelter_length" not in text, "no shelter length was varied"
+    with pytest.raises(ValueError, match="no run with restitution 0.9"):
+        series_report(table(rows), restitution=0.9, bed_seed=PAPER_SEED)
