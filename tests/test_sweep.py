@@ -197,3 +197,11 @@ def test_bed_seeds_need_a_bed_spec_not_a_bed_file(tmp_path: Path) -> None:
         load(tmp_path, SPEC + "bed_seed = [1, 2]\n")
     message = str(refused.value)
     assert "sweep.bed_seed" in message and "bed spec" in message and "\n" not in message
+
+
+def test_a_swept_time_step_must_divide_the_output_interval(tmp_path: Path) -> None:
+    runs = expand(load(tmp_path, SPEC.replace("seed = [0, 3]", "time_step = [0.001, 0.0005]")))
+    assert sorted({run.config.run.time_step for run in runs}) == [0.0005, 0.001]
+    with pytest.raises(ConfigError) as refused:
+        expand(load(tmp_path, SPEC.replace("seed = [0, 3]", "time_step = [0.004]")), "sweep.toml")
+    assert "time_step = 0.004" in str(refused.value) and "output_interval" in str(refused.value)

@@ -11,6 +11,7 @@ A sweep file holds two tables:
       restitution = [0.2, 0.5]
       shelter_length = [4.0, 8.0]   # shelter.length, in grain diameters
       seed = [0, 1]                 # run.seed: only the saltation scene draws from it
+      time_step = [0.002, 0.001]    # run.time_step (s), for a step-size study
       bed_seed = [1, 2, 3]          # bed.seed: replicates, each over its own settled bed
       out = "runs/sweeps/fig10"      # default runs/sweep-<sweep hash>
 
@@ -51,6 +52,7 @@ SWEPT_FIELDS: dict[str, tuple[str, str]] = {
     "restitution": ("collisions", "restitution"),
     "shelter_length": ("shelter", "length"),
     "seed": ("run", "seed"),
+    "time_step": ("run", "time_step"),
     "bed_seed": ("bed", "seed"),
 }
 """Each ``[sweep]`` list and the run config field (table, key) it sets, in product order."""
@@ -86,6 +88,8 @@ class SweepSpec(StrictModel):
         "Wake cone lengths of the runs (shelter.length), in grain diameters (1)")
     seed: list[_items_like(RunSpec, "seed")] | None = _values(
         "Random seeds of the runs (run.seed; a transport run draws none: replicate with bed_seed) (1)")
+    time_step: list[_items_like(RunSpec, "time_step")] | None = _values(
+        "Integration steps of the runs (run.time_step), for step-size studies (s)")
     bed_seed: list[_items_like(BedSpec, "seed")] | None = _values(
         "Seeds of the settled beds (bed.seed), one stored bed each: replicates of every run (1)",
         "unique values; the base's [bed] must be a bed spec, not a bed file")
