@@ -534,6 +534,43 @@ def _ladder_table(title: str, rungs, columns) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _duration_tables(folders: list[Path]) -> list[str]:
+    """The standard error of phi against duration of each finished run in ``folders``
+    and, with two or more, across them (replicates); Markdown tables."""
+    from bedsim.numerics.convergence import duration_ladder, replicate_duration_ladder
+    from bedsim.output.timeseries import read_time_series
+
+    tables, runs = [], []
+    for folder in folders:
+        series = read_time_series(folder / "run.nc")
+        summary_path = folder / "summary.json"
+        summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+        interval = float(series.attrs["output_interval"])
+        runs.append((series["phi"].values, interval))
+        rows = duration_ladder(series["phi"].values, interval, float(summary.get("wall_time_s", math.nan)))
+        lines = [f"Statistics: standard error of phi against duration, {folder} "
+                 f"(fitted exponent {rows[-1]['exponent']:.2f}; ideal -0.5)", "",
+                 "| duration (s) | wall (s) | phi mean | phi stderr |", "|---|---|---|---|"]
+        lines += [f"| {r['duration_s']:g} | {r['wall_time_s']:.3g} | {r['phi_mean']:.4g} | {r['phi_stderr']:.3g} |"
+                  for r in rows]
+        tables.append("\n".join(lines) + "\n")
+    if len(runs) >= 2:
+        try:
+            rows = replicate_duration_ladder(runs)
+        except ValueError as error:
+            raise BedsimError(f"--from-run: {error}") from None
+        last = rows[-1]
+        lines = [f"Statistics across the {len(runs)} runs: standard error of phi against duration "
+                 f"(fitted exponents: batch means {last['batch_stderr_exponent']:.2f}, across runs "
+                 f"{last['between_stderr_exponent']:.2f}; ideal -0.5)", "",
+                 "| duration (s) | phi mean | mean batch-means stderr | stderr across runs |",
+                 "|---|---|---|---|"]
+        lines += [f"| {r['duration_s']:g} | {r['phi_mean']:.4g} | {r['batch_stderr']:.3g} | "
+                  f"{r['between_stderr']:.3g} |" for r in rows]
+        tables.append("\n".join(lines) + "\n")
+    return tables
+
+
 @app.command()
 @_reports_errors
 def converge(
@@ -546,19 +583,16 @@ def converge(
         str, typer.Option("--steps", help="Time steps of the transport ladder (s), comma-separated.")
     ] = "0.004,0.002,0.001",
     from_run: Annotated[
-        Path | None,
-        typer.Option("--from-run", help="A finished run folder: standard error of phi against its duration.",
+        list[Path] | None,
+        typer.Option("--from-run", help="A finished run folder: standard error of phi against its duration "
+                     "(repeatable: replicate runs of one scene add the error across them).",
                      show_default=False),
     ] = None,
 ) -> None:
     """Error against run time: single-grain ladders (settling; saltation bouncing on the
     plane) against a 10 us reference, the transport rate at a ladder of steps beside its
     standard error, and the standard error of phi against a run's duration."""
-    from bedsim.numerics.convergence import (
-        duration_ladder,
-        single_grain_ladder,
-        transport_ladder,
-    )
+    from bedsim.numerics.convergence import single_grain_ladder, transport_ladder
 
     out = [_ladder_table("Settling: one 4 mm grain, 0.512 s in still water; error of its height (m)",
                          single_grain_ladder("settling"), ["velocity_error_m_s"]),
@@ -578,19 +612,8 @@ def converge(
         bed = obtain_bed(run_config, say=_say)
         out.append(_ladder_table(f"Transport: {config}, phi against the finest step",
                                  transport_ladder(run_config, ladder, bed), ["phi_mean", "phi_stderr"]))
-    if from_run is not None:
-        from bedsim.output.timeseries import read_time_series
-
-        series = read_time_series(from_run / "run.nc")
-        summary = json.loads((from_run / "summary.json").read_text()) if (from_run / "summary.json").exists() else {}
-        rows = duration_ladder(series["phi"].values, float(series.attrs["output_interval"]),
-                               float(summary.get("wall_time_s", math.nan)))
-        lines = [f"Statistics: standard error of phi against duration, {from_run} "
-                 f"(fitted exponent {rows[-1]['exponent']:.2f}; ideal -0.5)", "",
-                 "| duration (s) | wall (s) | phi mean | phi stderr |", "|---|---|---|---|"]
-        lines += [f"| {r['duration_s']:g} | {r['wall_time_s']:.3g} | {r['phi_mean']:.4g} | {r['phi_stderr']:.3g} |"
-                  for r in rows]
-        out.append("\n".join(lines) + "\n")
+    if from_run:
+        out += _duration_tables(from_run)
     sys.stdout.write("\n".join(out))
 
 

@@ -13,6 +13,7 @@ from bedsim.config.run_models import RunConfig
 from bedsim.numerics.convergence import (
     duration_ladder,
     fitted_order,
+    replicate_duration_ladder,
     observed_orders,
     single_grain_ladder,
     transport_ladder,
@@ -47,6 +48,37 @@ def test_the_standard_error_falls_as_the_square_root_of_duration():
     assert rows[-1]["wall_time_s"] == pytest.approx(100.0, rel=0.01)
 
 
+def ar1(rng, n: int, a: float = 0.9) -> np.ndarray:
+    """An AR(1) series of n values with coefficient a and unit innovations."""
+    x = np.zeros(n)
+    noise = rng.normal(size=n)
+    for k in range(1, n):
+        x[k] = a * x[k - 1] + noise[k]
+    return x
+
+
+def test_replicates_give_the_error_of_the_mean_and_see_what_one_run_cannot():
+    rng = np.random.default_rng(5)
+    runs = [(0.2 + 0.01 * ar1(rng, 8000), 0.05) for _ in range(24)]
+    rows = replicate_duration_ladder(runs)
+    # AR(1): var of the mean of n values ~ sigma^2 (1 + a) / ((1 - a) n), sigma^2 = 1 / (1 - a^2)
+    n = rows[-1]["duration_s"] / 0.05
+    one_run = 0.01 * math.sqrt(1.0 / (1 - 0.81) * 1.9 / 0.1 / n)
+    assert rows[-1]["batch_stderr"] == pytest.approx(one_run, rel=0.3)
+    assert rows[-1]["between_stderr"] == pytest.approx(one_run / math.sqrt(len(runs)), rel=0.4)
+    assert -0.8 < rows[-1]["between_stderr_exponent"] < -0.3
+    # each run offset by its own constant (a memory longer than any run): one run's
+    # batch means still fall as duration^-1/2, the spread across runs does not fall
+    offset = [(phi + 0.01 * rng.normal(), interval) for phi, interval in runs]
+    rows = replicate_duration_ladder(offset)
+    assert -0.8 < rows[-1]["batch_stderr_exponent"] < -0.3
+    assert rows[-1]["between_stderr_exponent"] > -0.2
+    spread = rows[-1]["between_stderr"] * math.sqrt(len(runs))  # one run's error, as the runs see it
+    assert spread > 3 * rows[-1]["batch_stderr"], "one run's batch means miss the offset"
+    with pytest.raises(ValueError, match="at least two"):
+        replicate_duration_ladder(runs[:1])
+
+
 def test_the_transport_ladder_reports_phi_beside_its_standard_error(small_bed):
     config = RunConfig.model_validate({"bed": {"path": str(small_bed.path)}, "flow": {"tau_star": 0.3},
                                        "run": {"duration": 1.0}})
@@ -63,3 +95,19 @@ def test_the_command_prints_both_single_grain_tables():
     assert result.exit_code == 0, result.stderr
     assert "Settling" in result.stdout and "Saltation" in result.stdout
     assert result.stdout.count("| 0.0005 |") == 2
+
+
+def test_the_command_sets_replicate_runs_side_by_side(tmp_path, small_bed):
+    folders = []
+    for restitution in (0.5, 0.6):
+        config = tmp_path / f"r{restitution}.toml"
+        config.write_text(f'[bed]\npath = "{small_bed.path}"\n[flow]\ntau_star = 0.3\n'
+                          f"[collisions]\nrestitution = {restitution}\n"
+                          "[run]\nduration = 1.0\noutput_interval = 0.01\n")
+        folder = tmp_path / f"run{restitution}"
+        assert CliRunner().invoke(app, ["run", str(config), "--out", str(folder)]).exit_code == 0
+        folders.append(folder)
+    result = CliRunner().invoke(app, ["converge", "--from-run", str(folders[0]), "--from-run", str(folders[1])])
+    assert result.exit_code == 0, result.stderr
+    assert result.stdout.count("Statistics: standard error of phi against duration") == 2
+    assert "Statistics across the 2 runs" in result.stdout and "stderr across runs" in result.stdout

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Rung", "single_grain_ladder", "transport_ladder", "duration_ladder", "observed_orders",
-           "fitted_order", "DEFAULT_STEPS"]
+__all__ = ["Rung", "single_grain_ladder", "transport_ladder", "duration_ladder",
+           "replicate_duration_ladder", "observed_orders", "fitted_order", "DEFAULT_STEPS"]
 
 DEFAULT_STEPS = (0.008, 0.004, 0.002, 0.001, 0.0005)
 """Time steps of the single-grain ladders (s)."""
@@ -178,4 +178,40 @@ def duration_ladder(phi: np.ndarray, output_interval: float, wall_time_s: float,
     y = np.log([r["phi_stderr"] for r in rows])
     slope = float(np.polyfit(x, y, 1)[0]) if np.all(np.isfinite(y)) else math.nan
     rows[-1]["exponent"] = slope
+    return rows
+
+
+def replicate_duration_ladder(runs: list[tuple[np.ndarray, float]], fractions=(0.125, 0.25, 0.5, 1.0)) -> list[dict]:
+    """The standard error of phi against simulated duration from replicate runs of one
+    scene (e.g. over different beds), each given as (phi series, output interval (s)).
+
+    For each fraction of the shortest equilibrium part, every run's mean over that much
+    of its own equilibrium part (after its MSER-5 start); then their mean, the mean of
+    the runs' own batch-means errors, and the standard error across the runs,
+    std(ddof=1) / sqrt(n), which is what the replicates say the error is. The last row
+    also holds the fitted exponents of both errors against duration (ideal: -0.5).
+    """
+    from bedsim.stats import batch_means, equilibrium_start
+
+    if len(runs) < 2:
+        raise ValueError("replicate_duration_ladder needs at least two runs")
+    if len({interval for _, interval in runs}) != 1:
+        raise ValueError("the replicate runs must share one output interval")
+    tails = []
+    for phi, interval in runs:
+        start = equilibrium_start(phi).index
+        tails.append((phi[start:], interval))
+    shortest = min(tail.size for tail, _ in tails)
+    rows = []
+    for fraction in fractions:
+        count = max(20, int(round(fraction * shortest)))
+        means = [float(np.mean(tail[:count])) for tail, _ in tails]
+        stderrs = [batch_means(tail[:count]).stderr for tail, _ in tails]
+        rows.append({"duration_s": count * tails[0][1], "phi_mean": float(np.mean(means)),
+                     "batch_stderr": float(np.mean(stderrs)),
+                     "between_stderr": float(np.std(means, ddof=1) / math.sqrt(len(means)))})
+    x = np.log([r["duration_s"] for r in rows])
+    for key in ("batch_stderr", "between_stderr"):
+        y = np.log([r[key] for r in rows])
+        rows[-1][f"{key}_exponent"] = float(np.polyfit(x, y, 1)[0]) if np.all(np.isfinite(y)) else math.nan
     return rows
