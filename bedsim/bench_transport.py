@@ -7,12 +7,23 @@ per simulated second, the projected wall time of a 200 s run, the mean number of
 moving grains, moving-grain steps per wall second and the peak memory. The "deep bed"
 case repeats 10 Pa on a bed of twice the grains over the same area (twice as deep):
 its cost should follow the moving and surface grains, not the bed's total. "No
-shelter" repeats 10 Pa with shelter length 0 (the share of a step sheltering costs),
+shelter" repeats 10 Pa with shelter length 0 (its own physics: other grains move),
 and the saltation scene runs on a bed a tenth the size too (its cost per step should
 not depend on the bed).
 
-Run as ``python -m bedsim.bench_transport [--quick]``; ``--quick`` shortens every
-stretch tenfold (for a look, not for the README).
+What a scene leaves out of its compiled step (``engine.features``, issue 5.3) is
+measured on one state: after the spin-up the state is copied, and the step as the
+scene compiles it and a variant of it (sheltering compiled out; the energy audit
+compiled in) each run the same stretch from that copy, in turns, the fastest of
+three turns counting. The table of comparisons gives both costs per step and their
+ratio; the lines under it give the saltation cost on the two beds, the share of a
+10 Pa step that sheltering costs, and what the energy audit adds.
+
+Run as ``python -m bedsim.bench_transport [--quick] [--small] [--only TEXT]``:
+``--quick`` shortens every stretch tenfold, ``--small`` puts every case on a small
+bed over 30 x 30 mm (1,200 grains for the paper's; 2,400 for the deep bed; the tests'
+600 for the saltation bed a tenth the size), and ``--only`` runs the cases whose name
+contains TEXT; quick and small are for a look, not for the README.
 """
 
 from __future__ import annotations
@@ -27,16 +38,34 @@ import time
 PAPER = {"grain_count": 50_000}
 DEEP = {"grain_count": 100_000}  # the same area, twice as deep
 SMALL = {"grain_count": 5_000, "length_x": 0.0632, "length_y": 0.0632}  # a tenth of the area
+_SMALL_BOX = {"length_x": 0.03, "length_y": 0.03, "settling": {"batch_size": 100}}
+SMALL_BEDS = {
+    "paper": {"grain_count": 1_200, **_SMALL_BOX},
+    "deep": {"grain_count": 2_400, **_SMALL_BOX},
+    "tenth": {"grain_count": 600, **_SMALL_BOX},  # the tests' bed
+}
+"""``--small``: stand-ins for PAPER, DEEP and SMALL over 30 x 30 mm, for a quick look."""
+BEDS = {"paper": PAPER, "deep": DEEP, "tenth": SMALL}
+
+TURNS = 3
+"""Turns of each step variant in a comparison; the fastest counts (1)."""
+
+COMPARISONS = ("sheltering", "energy_audit")
+"""Variants of a scene's step: its feature set with this switch flipped."""
 
 CASES = (
-    # name, scene, tau_0 (Pa), spin-up (s), measured (s), [bed], shelter length, 200 s target (min)
-    ("transport 1 Pa", "transport", 1.0, 1.0, 20.0, PAPER, 8.0, 1.0),
-    ("transport 10 Pa", "transport", 10.0, 2.0, 6.0, PAPER, 8.0, None),
-    ("transport 40 Pa", "transport", 40.0, 3.0, 2.0, PAPER, 8.0, 20.0),
-    ("saltation, 1 grain", "saltation", 0.0, 1.0, 20.0, PAPER, 8.0, None),
-    ("transport 10 Pa, deep bed", "transport", 10.0, 2.0, 6.0, DEEP, 8.0, None),
-    ("transport 10 Pa, no shelter", "transport", 10.0, 2.0, 6.0, PAPER, 0.0, None),
-    ("saltation, 1 grain, 5,000-grain bed", "saltation", 0.0, 1.0, 20.0, SMALL, 8.0, None),
+    # name, scene, tau_0 (Pa), spin-up (s), measured (s), bed, shelter length, 200 s target (min),
+    # comparison (None: time the scene's own step only)
+    ("transport 1 Pa", "transport", 1.0, 1.0, 20.0, "paper", 8.0, 1.0, None),
+    ("transport 10 Pa", "transport", 10.0, 2.0, 6.0, "paper", 8.0, None, None),
+    ("transport 40 Pa", "transport", 40.0, 3.0, 2.0, "paper", 8.0, 20.0, None),
+    ("saltation, 1 grain", "saltation", 0.0, 1.0, 20.0, "paper", 8.0, None, None),
+    ("transport 10 Pa, deep bed", "transport", 10.0, 2.0, 6.0, "deep", 8.0, None, None),
+    ("transport 10 Pa, no shelter", "transport", 10.0, 2.0, 6.0, "paper", 0.0, None, None),
+    ("saltation, 1 grain, bed a tenth the size", "saltation", 0.0, 1.0, 20.0, "tenth", 8.0, None, None),
+    ("transport 10 Pa: sheltering compiled out", "transport", 10.0, 2.0, 6.0, "paper", 8.0, None, "sheltering"),
+    ("transport 10 Pa: energy audit compiled in", "transport", 10.0, 2.0, 6.0, "paper", 8.0, None,
+     "energy_audit"),
 )
 
 
@@ -52,64 +81,175 @@ def _config(scene: str, tau: float, bed: dict, shelter: float):
     return RunConfig.model_validate(data)
 
 
-def measure(scene: str, tau: float, spin_up: float, measured: float, bed: dict, shelter: float) -> dict:
-    """Time one case in this process; returns its figures as a dict."""
+def _variant(features, comparison: str):
+    """``features`` with the switch ``comparison`` flipped."""
+    from bedsim.engine.features import OFF, ON
+
+    flipped = OFF if getattr(features, comparison) is not OFF else ON
+    return features._replace(**{comparison: flipped})
+
+
+def _snapshot(state) -> list:
+    """Copies of the arrays of a Grains or Flow."""
+    import numpy as np
+
+    return [np.copy(value) if isinstance(value, np.ndarray) else value for value in state]
+
+
+def _restore(state, saved) -> None:
+    """Put the arrays of ``saved`` (a ``_snapshot``) back into ``state`` in place."""
+    import numpy as np
+
+    for value, copy in zip(state, saved):
+        if isinstance(value, np.ndarray):
+            value[...] = copy
+
+
+def _timed(g, p, f, steps: int) -> tuple[float, float]:
+    """Run ``steps`` steps; returns (wall seconds, moving grain-steps)."""
     from bedsim.engine.flow import A_N_MOBILE
+    from bedsim.engine.transport import advance_transport
+
+    f.acc[:] = 0.0
+    started = time.perf_counter()
+    advance_transport(g, p, f, steps)
+    return time.perf_counter() - started, float(f.acc[A_N_MOBILE])
+
+
+def measure(scene: str, tau: float, spin_up: float, measured: float, bed: dict, shelter: float,
+            comparison: str | None = None) -> dict:
+    """Time one case in this process; returns its figures as a dict.
+
+    scene, tau (Pa), spin_up and measured (simulated s), bed (a [bed] table), shelter
+    (wake length in diameters). comparison: a switch of ``engine.features`` (see
+    COMPARISONS); the scene's step and the step with that switch flipped then run the
+    measured stretch in turns from one state, and the figures of both are returned
+    (``variant_*`` keys, and ``variant_ratio``: variant cost per step over the scene's).
+    """
     from bedsim.engine.transport import advance_transport
     from bedsim.run.bedsource import obtain_bed
     from bedsim.run.scene import build_scene
 
     config = _config(scene, tau, bed, shelter)
-    bed = obtain_bed(config, say=lambda text: print(text, file=sys.stderr))
-    sc = build_scene(config, bed.arrays, bed.spec)
+    stored = obtain_bed(config, say=lambda text: print(text, file=sys.stderr))
+    sc = build_scene(config, stored.arrays, stored.spec)
     g, p, f = sc.grains, sc.physics, sc.flow
     dt = p.time_step
     advance_transport(g, p, f, 1)  # compile
     advance_transport(g, p, f, max(1, round(spin_up / dt)) - 1)
-    f.acc[:] = 0.0
     steps = max(1, round(measured / dt))
-    started = time.perf_counter()
-    advance_transport(g, p, f, steps)
-    wall = time.perf_counter() - started
-    moving = f.acc[A_N_MOBILE]
-    return {
-        "tau_star": sc.tau_star,
-        "n_grains": int(bed.arrays.n_grains),
-        "surface_grains": int(f.n_surface[0]),
-        "moving_grains": moving / steps,
-        "wall_per_sim_s": wall / (steps * dt),
-        "wall_per_step_us": 1e6 * wall / steps,
-        "grain_steps_per_s": moving / wall,
-        "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-    }
+    figures = {"tau_star": sc.tau_star, "n_grains": int(stored.arrays.n_grains),
+               "surface_grains": int(f.n_surface[0])}
+    if comparison is None:
+        wall, moving = _timed(g, p, f, steps)
+    else:
+        other = p._replace(features=_variant(p.features, comparison))
+        saved_g, saved_f = _snapshot(g), _snapshot(f)
+        advance_transport(g, other, f, 1)  # compile the variant
+        best = {}
+        for _ in range(TURNS):
+            for label, physics in (("scene", p), ("variant", other)):
+                _restore(g, saved_g)
+                _restore(f, saved_f)
+                result = _timed(g, physics, f, steps)
+                if label not in best or result[0] < best[label][0]:
+                    best[label] = result
+        wall, moving = best["scene"]
+        v_wall, v_moving = best["variant"]
+        figures.update(comparison=comparison, variant_moving_grains=v_moving / steps,
+                       variant_wall_per_step_us=1e6 * v_wall / steps,
+                       variant_ratio=v_wall / wall)
+    figures.update(
+        moving_grains=moving / steps,
+        wall_per_sim_s=wall / (steps * dt),
+        wall_per_step_us=1e6 * wall / steps,
+        wall_per_moving_step_us=1e6 * wall / moving if moving else float("nan"),
+        grain_steps_per_s=moving / wall,
+        peak_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    )
+    return figures
+
+
+def _run_case(job: list) -> dict | str:
+    """One case in a child process: its figures, or the last line of its error."""
+    done = subprocess.run([sys.executable, "-m", "bedsim.bench_transport", "--case", json.dumps(job)],
+                          capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        return f"failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1:]}"
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _summary(results: dict[str, dict]) -> list[str]:
+    """The specialisation figures of issue 5.3 from the cases that ran."""
+    lines = []
+    big, small = results.get("saltation, 1 grain"), results.get("saltation, 1 grain, bed a tenth the size")
+    if big and small:
+        lines.append(f"- saltation, per step with the grain moving: {big['wall_per_moving_step_us']:.1f} us on "
+                     f"{big['n_grains']} grains, {small['wall_per_moving_step_us']:.1f} us on "
+                     f"{small['n_grains']} (ratio {big['wall_per_moving_step_us'] / small['wall_per_moving_step_us']:.2f}"
+                     f"; per step {big['wall_per_step_us']:.1f} against {small['wall_per_step_us']:.1f} us)")
+    shelter = results.get("transport 10 Pa: sheltering compiled out")
+    if shelter:
+        lines.append(f"- sheltering's share of a 10 Pa step: {100 * (1 - shelter['variant_ratio']):.0f} % "
+                     f"({shelter['wall_per_step_us']:.0f} us with it, {shelter['variant_wall_per_step_us']:.0f} us "
+                     f"without, from the same state)")
+    audit = results.get("transport 10 Pa: energy audit compiled in")
+    if audit:
+        lines.append(f"- the energy audit adds {100 * (audit['variant_ratio'] - 1):+.1f} % to a 10 Pa step "
+                     f"({audit['wall_per_step_us']:.0f} us without it, {audit['variant_wall_per_step_us']:.0f} us "
+                     f"with it); not requested, it is not compiled in")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run every case in a child process and print the table to stdout."""
+    """Run every case in a child process and print the tables to stdout."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="Stretches ten times shorter.")
+    parser.add_argument("--small", action="store_true", help="Small stand-in beds (a look, not a measurement).")
+    parser.add_argument("--only", help="Run only the cases whose name contains this text.")
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.case is not None:
-        scene, tau, spin_up, measured, bed, shelter = json.loads(args.case)
-        print(json.dumps(measure(scene, tau, spin_up, measured, bed, shelter)))
+        print(json.dumps(measure(*json.loads(args.case))))
         return 0
     shrink = 0.1 if args.quick else 1.0
+    beds = SMALL_BEDS if args.small else BEDS
+    chosen = [case for case in CASES if args.only is None or args.only in case[0]]
+    results: dict[str, dict] = {}
     print("| case | tau* | grains (surface) | moving grains | wall s / simulated s | us / step "
           "| 200 s run (min) | target (min) | moving grain-steps / s | peak MiB |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, scene, tau, spin_up, measured, bed, shelter, target in CASES:
-        job = json.dumps([scene, tau, spin_up * shrink, measured * shrink, bed, shelter])
-        done = subprocess.run([sys.executable, "-m", "bedsim.bench_transport", "--case", job],
-                              capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            print(f"| {name} | failed: {done.stderr.strip().splitlines()[-1:]} |")
+    for name, scene, tau, spin_up, measured, bed, shelter, target, comparison in chosen:
+        if comparison is not None:
             continue
-        r = json.loads(done.stdout.strip().splitlines()[-1])
+        r = _run_case([scene, tau, spin_up * shrink, measured * shrink, beds[bed], shelter])
+        if isinstance(r, str):
+            print(f"| {name} | {r} |", flush=True)
+            continue
+        results[name] = r
         print(f"| {name} | {r['tau_star']:.3f} | {r['n_grains']} ({r['surface_grains']}) "
               f"| {r['moving_grains']:.1f} | {r['wall_per_sim_s']:.3f} | {r['wall_per_step_us']:.0f} "
               f"| {200 * r['wall_per_sim_s'] / 60:.1f} | {target if target else '-'} "
               f"| {r['grain_steps_per_s']:.3g} | {r['peak_mib']:.0f} |", flush=True)
+    compared = [case for case in chosen if case[-1] is not None]
+    if compared:
+        print()
+        print("| comparison, from one state | grains | moving grains (scene / variant) "
+              "| us / step, scene | us / step, variant | variant / scene |")
+        print("|---|---|---|---|---|---|")
+    for name, scene, tau, spin_up, measured, bed, shelter, _target, comparison in compared:
+        r = _run_case([scene, tau, spin_up * shrink, measured * shrink, beds[bed], shelter, comparison])
+        if isinstance(r, str):
+            print(f"| {name} | {r} |", flush=True)
+            continue
+        results[name] = r
+        print(f"| {name} | {r['n_grains']} | {r['moving_grains']:.1f} / {r['variant_moving_grains']:.1f} "
+              f"| {r['wall_per_step_us']:.0f} | {r['variant_wall_per_step_us']:.0f} | {r['variant_ratio']:.3f} |",
+              flush=True)
+    lines = _summary(results)
+    if lines:
+        print()
+        print("\n".join(lines))
     return 0
 
 

@@ -12,6 +12,7 @@ from bedsim.config.run_models import RunConfig
 from bedsim.engine.bed_checks import overlapping_pairs
 from bedsim.engine.contacts import is_held
 from bedsim.engine.drag import DRAG_CLIFT_GAUVIN, drag_acceleration_factor
+from bedsim.engine.features import make_features
 from bedsim.engine.flow import make_flow
 from bedsim.engine.shelter import exposure_brute_force
 from bedsim.engine.state import MOBILE, STATIC, counters_dict
@@ -162,9 +163,9 @@ def test_drag_entrains_a_grain_exactly_beyond_its_hold_range(factor, entrained):
     base, rest_height, supports = pocket_of_three(d)
     supports[3] = (0, 1, 2)
     g = scene(base + [(0.02, 0.02, rest_height)], [d] * 4, [False] * 4, supports=supports)
-    p = physics(dt=1e-3)
+    p = physics(dt=1e-3, features=make_features(coupled_flow=False))  # U_s stays where it is set
     f = make_flow(4, applied_stress=0.0, fluid_density=1000.0, area=0.04**2, thickness_floor=d,
-                  feedback=False, shelter_length=0.0, d_max=d, entrainable=[False, False, False, True])
+                  shelter_length=0.0, d_max=d, entrainable=[False, False, False, True])
     prepare(g, p, f)
     assert f.n_surface[0] == 1 and f.surface[0] == 3
     hi = f.hold_upper[3]

@@ -7,6 +7,10 @@ exactly (a quadratic in time) and kept in an indexed heap; events are handled in
 order, so grains neither overlap nor tunnel, whatever the step. Each grain has its own
 clock (``t_local``) and is moved up to the current time only when it takes part in an
 event; a predicted event is dropped when the partner's ``count`` has changed since.
+
+Three parts are compiled in only when ``p.features`` asks for them
+(``engine.features``): collisions between moving grains, entrainment by impact, and
+the audit that counts collisions gaining kinetic energy.
 """
 
 from __future__ import annotations
@@ -110,7 +114,10 @@ def minimum_image(d, length):
 
 @kernel
 def predict(g, p, i, now):
-    """Find grain ``i``'s next event after ``now`` (s) and store it in ev_*; i is at ``now``."""
+    """Find grain ``i``'s next event after ``now`` (s) and store it in ev_*; i is at ``now``.
+
+    Other moving grains are partners only with p.features.mobile_collisions.
+    """
     geo = g.geometry
     lx, ly = geo[3], geo[4]
     xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
@@ -124,7 +131,7 @@ def predict(g, p, i, now):
     for q in range(m):
         j = g.head[nb[q]]
         while j >= 0:
-            if j != i:
+            if j != i and (p.features.mobile_collisions is not None or g.state[j] != MOBILE):
                 if g.state[j] == MOBILE:
                     h = now - g.t_local[j]
                     xj = g.pos[j, 0] + g.vel[j, 0] * h
@@ -470,8 +477,11 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     it), the blow is faster than the plastic speed, and the finite-mass collision would
     send j out of its pocket faster than p.impact_threshold, j is dislodged with that
     velocity and i rebounds by the finite-mass rule; returns True. Otherwise nothing
-    changes and the caller applies eq. 2.3 (returns False).
+    changes and the caller applies eq. 2.3 (returns False). Compiled in only with
+    p.features.impact_entrainment.
     """
+    if p.features.impact_entrainment is None:
+        return False
     if not p.impact_threshold < np.inf or g.n_carried[j] != 0 or g.state[j] != STATIC:
         return False
     un = g.vel[i, 0] * nx + g.vel[i, 1] * ny + g.vel[i, 2] * nz
@@ -491,9 +501,10 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     g.momentum[M_COLLISION_LOSS] += p.momentum_scale * (
         g.mass[i] * (g.vel[i, 0] - va[0]) - g.mass[j] * ub[0]
     )
-    energy = g.mass[i] * (va[0] ** 2 + va[1] ** 2 + va[2] ** 2) + g.mass[j] * (ub[0] ** 2 + ub[1] ** 2 + ub[2] ** 2)
-    if energy > g.mass[i] * (g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2) * (1.0 + ENERGY_TOLERANCE):
-        g.counters[C_ENERGY_GAINS] += 1
+    if p.features.energy_audit is not None:
+        energy = g.mass[i] * (va[0] ** 2 + va[1] ** 2 + va[2] ** 2) + g.mass[j] * (ub[0] ** 2 + ub[1] ** 2 + ub[2] ** 2)
+        if energy > g.mass[i] * (g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2) * (1.0 + ENERGY_TOLERANCE):
+            g.counters[C_ENERGY_GAINS] += 1
     g.vel[i, 0] = va[0]
     g.vel[i, 1] = va[1]
     g.vel[i, 2] = va[2]
@@ -660,7 +671,7 @@ def drift(g, p, duration):
             j = partner
             rx = minimum_image(g.pos[j, 0] - g.pos[i, 0], g.geometry[3])
             ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[4])
-            if g.state[j] == MOBILE:
+            if p.features.mobile_collisions is not None and g.state[j] == MOBILE:
                 advance_grain(g, j, t)
                 rx = minimum_image(g.pos[j, 0] - g.pos[i, 0], g.geometry[3])
                 ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[4])
@@ -673,12 +684,12 @@ def drift(g, p, duration):
                 rel = (g.vel[i, 0] - g.vel[j, 0]) * n[0] + (g.vel[i, 1] - g.vel[j, 1]) * n[1] + (
                     g.vel[i, 2] - g.vel[j, 2]
                 ) * n[2]
-                before = pair_energy(g, i, j)
+                before = pair_energy(g, i, j) if p.features.energy_audit is not None else 0.0
                 gained = collide_mobile_pair(
                     g.vel[i], g.vel[j], g.mass[i], g.mass[j], n, p.restitution,
                     p.collision_model, rel <= p.plastic_speed,
                 )
-                if pair_energy(g, i, j) > before * (1.0 + ENERGY_TOLERANCE):
+                if p.features.energy_audit is not None and pair_energy(g, i, j) > before * (1.0 + ENERGY_TOLERANCE):
                     g.counters[C_ENERGY_GAINS] += 1
                 g.momentum[M_COLLISION_LOSS] -= p.momentum_scale * gained
                 g.count[i] += 1

@@ -28,7 +28,6 @@ Flow = namedtuple(
         "fluid_density",  # rho_f (kg/m^3)
         "area",  # bed area A = Lx Ly (m^2)
         "thickness_floor",  # least h_s (m)
-        "feedback",  # U_s follows eq. 2.4; False: U_s fixed
         "shelter_length",  # l, wake length in diameters (1)
         "d_max",  # largest diameter, for the wake reach (m)
         "entrainable",  # bool (n,) grains that may leave the bed
@@ -57,8 +56,8 @@ Flow = namedtuple(
 )
 
 
-def make_flow(n, *, applied_stress, fluid_density, area, thickness_floor, feedback, shelter_length,
-              d_max, entrainable):
+def make_flow(n, *, applied_stress, fluid_density, area, thickness_floor, shelter_length, d_max,
+              entrainable):
     """A fresh ``Flow`` for ``n`` grains. entrainable: bool (n,) grains that may move.
 
     applied_stress (Pa), fluid_density (kg/m^3), area (m^2), thickness_floor (m),
@@ -76,7 +75,6 @@ def make_flow(n, *, applied_stress, fluid_density, area, thickness_floor, feedba
         fluid_density=float(fluid_density),
         area=float(area),
         thickness_floor=float(thickness_floor),
-        feedback=bool(feedback),
         shelter_length=float(shelter_length),
         d_max=float(d_max),
         entrainable=np.asarray(entrainable, dtype=bool).copy(),

@@ -7,7 +7,9 @@ Numba keys a cached kernel on its own file only, so a kernel that calls into a c
 module would load stale machine code. bedsim therefore caches under a folder named
 after a hash of every engine source file: any change to the engine starts a fresh
 cache. The folder lives under ``$NUMBA_CACHE_DIR`` when set, else
-``~/.cache/bedsim/numba``.
+``~/.cache/bedsim/numba``. A kernel specialised for several scenes (``engine.features``:
+the switches are argument types) keeps one cached entry per signature, found again by
+every later process.
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ import numpy as np
 
 from bedsim.bed.arrays import carried_counts
 from bedsim.engine.cells import fill_grid, make_grid
+from bedsim.engine.features import EVERYTHING
 
 STATIC = 0
 MOBILE = 1
@@ -131,6 +132,7 @@ Physics = namedtuple(
         "approach_epsilon",  # approach speed of touching grains taken as zero (m/s)
         "impact_threshold",  # speed above which a struck surface grain is dislodged; inf: never (m/s)
         "momentum_scale",  # (s + Cm) / s: momentum with added mass per unit grain momentum (1)
+        "features",  # engine.features.Features: the optional processes compiled into the step
     ],
 )
 
@@ -153,6 +155,7 @@ def make_physics(
     max_events=1000,
     impact_threshold=np.inf,
     smallest_diameter=None,
+    features=EVERYTHING,
 ):
     """Physical and numerical parameters for the engine (SI units).
 
@@ -171,6 +174,8 @@ def make_physics(
     the overlap it allows stays a small fraction of a diameter.
     impact_threshold (m/s): a static surface grain struck hard enough to leave its pocket
     faster than this is dislodged (entrainment by impact, MODEL.md sec. 6); inf never.
+    features: the optional processes compiled into the step (``engine.features``;
+    default every one).
     """
     s = grain_density / fluid_density
     inertia = s + added_mass
@@ -198,6 +203,7 @@ def make_physics(
         float(max(epsilon, 1e-12)),
         float(impact_threshold),
         float(inertia / s),
+        features,
     )
 
 

@@ -18,6 +18,12 @@ loop, in this order::
 
 Only the grains that can feel the flow (moving grains and static surface grains) cost
 anything per step; buried grains are obstacles in the cell grid and nothing else.
+
+What a scene does not use is compiled out (``engine.features``, carried in
+``p.features``): without ``sheltering`` no wake is marked and no exposure computed;
+without ``coupled_flow`` U_s stays fixed and neither the drag sum nor h_s is formed.
+``drift`` leaves out impact entrainment, mobile-mobile collisions and the energy audit
+in the same way.
 """
 
 from __future__ import annotations
@@ -120,7 +126,7 @@ def mark_previous_wakes(g, f):
 
 
 @kernel
-def mark_around(g, f, c):
+def mark_around(g, p, f, c):
     """Grain ``c`` deposited or left the bed: its static neighbours need new hold limits,
     the grains downstream new exposures, and the grains below it (whose cover and
     load it changed) a new look at whether they are surface grains."""
@@ -133,7 +139,7 @@ def mark_around(g, f, c):
             if g.state[j] == STATIC:
                 flag(f, j, True, False)
             j = g.nxt[j]
-    if f.shelter_length > 0.0:
+    if p.features.sheltering is not None and f.shelter_length > 0.0:
         reach = int(math.ceil(f.shelter_length * g.diameter[c] / g.geometry[0]))
         cells = np.empty(9 * (reach + 2), dtype=np.int64)
         m = streamwise_cells(g.cell[c], g.dims, 1, reach, cells)
@@ -146,11 +152,11 @@ def mark_around(g, f, c):
 
 
 @kernel
-def process_changed(g, f):
+def process_changed(g, p, f):
     """Book every grain listed in g.changed (deposited or entrained) and clear the list."""
     for k in range(g.n_changed[0]):
         c = g.changed[k]
-        mark_around(g, f, c)
+        mark_around(g, p, f, c)
         g.changed_flags[c] = False
     g.n_changed[0] = 0
 
@@ -257,10 +263,11 @@ def sort_by_height(g, f):
 
 @kernel
 def update_flagged(g, p, f):
-    """Recompute the flagged exposures (surface and moving grains) and hold limits."""
+    """Recompute the flagged exposures (surface and moving grains; with sheltering) and
+    hold limits."""
     for k in range(f.n_dirty[0]):
         j = f.dirty[k]
-        if f.exposure_dirty[j] and (f.in_surface[j] or g.state[j] == MOBILE):
+        if p.features.sheltering is not None and f.exposure_dirty[j] and (f.in_surface[j] or g.state[j] == MOBILE):
             g.exposure[j] = exposure_at(g.pos, g.diameter, g.in_play, g.head, g.nxt, g.cell, g.geometry,
                                         g.dims, j, f.shelter_length, f.d_max)
         if f.hold_dirty[j] and f.in_surface[j]:
@@ -291,7 +298,8 @@ def prepare(g, p, f):
     for k in range(g.n_mobile[0]):
         flag(f, g.mobile[k], False, True)
     update_flagged(g, p, f)
-    mark_wakes(g, f)
+    if p.features.sheltering is not None:
+        mark_wakes(g, f)
 
 
 @kernel
@@ -336,7 +344,8 @@ def merged_thickness(z_static, f_static, n_static, z_mobile, f_mobile, floor):
 @kernel
 def flow_and_entrainment(g, p, f):
     """Drag on every grain that feels the flow; U_s and h_s from it (eq. 2.4) when the
-    flow is coupled; entrainment by drag of static surface grains (MODEL.md sec. 5, 6)."""
+    flow is coupled (p.features.coupled_flow; otherwise only the drag on the static
+    surface grains); entrainment by drag of static surface grains (MODEL.md sec. 5, 6)."""
     u_s = g.layer_velocity[0]
     rho = f.fluid_density
     total = 0.0
@@ -349,23 +358,23 @@ def flow_and_entrainment(g, p, f):
         f.scratch_f[k] = force
         total += force
         slope += dforce
-    nm = g.n_mobile[0]
-    z_mob = np.empty(nm)
-    f_mob = np.empty(nm)
-    mobile_drag = 0.0
-    for k in range(nm):
-        i = g.mobile[k]
-        force, dforce = streamwise_drag(g.diameter[i], g.exposure[i], g.vel[i, 0], g.vel[i, 1],
-                                        g.vel[i, 2], u_s, rho, p.viscosity, p.drag_law)
-        z_mob[k] = g.pos[i, 2]
-        f_mob[k] = force
-        mobile_drag += force
-        slope += dforce
-    total += mobile_drag
-    f.drag_sum[0] = total
-    f.acc[A_DRAG_TOTAL] += total / f.area
-    f.acc[A_DRAG_MOBILE] += mobile_drag / f.area
-    if f.feedback:
+    if p.features.coupled_flow is not None:
+        nm = g.n_mobile[0]
+        z_mob = np.empty(nm)
+        f_mob = np.empty(nm)
+        mobile_drag = 0.0
+        for k in range(nm):
+            i = g.mobile[k]
+            force, dforce = streamwise_drag(g.diameter[i], g.exposure[i], g.vel[i, 0], g.vel[i, 1],
+                                            g.vel[i, 2], u_s, rho, p.viscosity, p.drag_law)
+            z_mob[k] = g.pos[i, 2]
+            f_mob[k] = force
+            mobile_drag += force
+            slope += dforce
+        total += mobile_drag
+        f.drag_sum[0] = total
+        f.acc[A_DRAG_TOTAL] += total / f.area
+        f.acc[A_DRAG_MOBILE] += mobile_drag / f.area
         sort_by_height(g, f)
         z_static = np.empty(ns)
         f_static = np.empty(ns)
@@ -410,16 +419,20 @@ def accumulate(g, f):
 
 @kernel
 def transport_step(g, p, f):
-    """Advance grains, bed and flow by one time step p.time_step (s)."""
+    """Advance grains, bed and flow by one time step p.time_step (s); the processes in
+    p.features only (see the module docstring)."""
     h = 0.5 * p.time_step
     kick_all(g, p, h)
-    mark_previous_wakes(g, f)
+    if p.features.sheltering is not None:
+        mark_previous_wakes(g, f)
     drift(g, p, p.time_step)
     deposit_slow_clusters(g, p, g.scratch_flags)
-    process_changed(g, f)
-    mark_wakes(g, f)
+    process_changed(g, p, f)
+    if p.features.sheltering is not None:
+        mark_wakes(g, f)
     update_flagged(g, p, f)
-    update_mobile_exposures(g, f)
+    if p.features.sheltering is not None:
+        update_mobile_exposures(g, f)
     flow_and_entrainment(g, p, f)
     kick_all(g, p, h)
     accumulate(g, f)

@@ -9,7 +9,8 @@ its scene, and checks at every output interval and at the end that:
   the plane is how tunnelling would show);
 - no grain is lost: every grain is in play, inside the periodic box, static or listed
   as moving, and the counts add up;
-- no collision gained kinetic energy (the engine counts any that does);
+- no collision gained kinetic energy (the engine counts any that does: the check
+  compiles the energy audit into each case's step, ``engine.features``);
 - U_s stays finite, non-negative and below 100 u* (no runaway);
 - the streamwise momentum budget of the moving grains closes to round-off.
 
@@ -146,7 +147,7 @@ def _check_state(scene, failures: list[str], where: str) -> float:
         if worst > OVERLAP_LIMIT:
             failures.append(f"{where}: overlap {worst:.2e} of the smaller diameter (limit {OVERLAP_LIMIT:g})")
     u = g.layer_velocity[0]
-    if f.feedback:
+    if scene.features.coupled_flow is not None:
         friction = math.sqrt(f.applied_stress / f.fluid_density)
         if not math.isfinite(u) or u < 0.0 or u > RUNAWAY_FACTOR * friction:
             failures.append(f"{where}: U_s = {u!r} m/s runs away or is negative")
@@ -164,7 +165,7 @@ def run_case(case: StabilityCase) -> CaseResult:
     from bedsim.config.models import SettleConfig
     from bedsim.engine.state import C_ENERGY_GAINS, counters_dict
     from bedsim.engine.transport import advance_transport, mobile_momentum_x
-    from bedsim.run.scene import build_scene
+    from bedsim.run.scene import build_scene, scene_features
 
     started = time.perf_counter()
     config = _config(case)
@@ -173,7 +174,7 @@ def run_case(case: StabilityCase) -> CaseResult:
     key = normalised_toml(settle)
     if key not in _BEDS:
         _BEDS[key] = settle_bed(SettleConfig.model_validate(settle.model_dump()))[0]
-    scene = build_scene(config, _BEDS[key], settle.bed)
+    scene = build_scene(config, _BEDS[key], settle.bed, features=scene_features(config, energy_audit=True))
     g, p, f = scene.grains, scene.physics, scene.flow
     failures: list[str] = []
     steps_per_interval = round(config.run.output_interval / p.time_step)

@@ -100,6 +100,7 @@ class Sampler:
         loss = (d_m[M_COLLISION_LOSS] + d_m[M_DEPOSITION_LOSS]) * per_area_time
         change = (mobile_momentum - self.mobile_momentum) * per_area_time
         q = acc[A_VOLUME_FLUX] / steps
+        coupled = self.scene.features.coupled_flow is not None
         record = {
             "transport_rate": q,
             "mass_transport_rate": self.scene.grain_density * q,
@@ -107,9 +108,9 @@ class Sampler:
             "n_mobile": acc[A_N_MOBILE] / steps,
             "mobile_velocity_x": acc[A_MOBILE_UX] / acc[A_N_MOBILE] if acc[A_N_MOBILE] > 0 else math.nan,
             "layer_velocity": acc[A_LAYER_VELOCITY] / steps,
-            "layer_thickness": acc[A_LAYER_THICKNESS] / steps if f.feedback else math.nan,
-            "tau_applied": self.scene.applied_stress if f.feedback else math.nan,
-            "tau_drag_total": acc[A_DRAG_TOTAL] / steps if f.feedback else math.nan,
+            "layer_thickness": acc[A_LAYER_THICKNESS] / steps if coupled else math.nan,
+            "tau_applied": self.scene.applied_stress if coupled else math.nan,
+            "tau_drag_total": acc[A_DRAG_TOTAL] / steps if coupled else math.nan,
             "tau_drag_mobile": supply,
             "tau_collision_loss": loss,
             "mobile_momentum_rate": change,

@@ -4,6 +4,13 @@
 entrainment by drag and by impact and deposition all act.
 ``saltation``: the bed is frozen and the flow fixed at the scene's U_s; only the
 grains the scene releases above the bed move (no fluid feedback, no bed entrainment).
+
+``scene_features`` chooses what the compiled step contains (``engine.features``), so a
+scene pays nothing for a process it cannot use: the saltation scene has no coupled
+flow and no entrainment by impact (its bed is frozen; a released grain that comes to
+rest is still entrained again by drag), and collisions between moving grains only
+when it releases more than one grain; shelter length 0 leaves out the sheltering code;
+the energy audit is in only when asked for.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from bedsim.bed.arrays import BedArrays
 from bedsim.config.run_models import STANDARD_GRAVITY
 from bedsim.engine.contacts import COLLISION_MODEL_CODES
 from bedsim.engine.drag import DRAG_LAW_CODES
+from bedsim.engine.features import Features, make_features
 from bedsim.engine.flow import Flow, make_flow
 from bedsim.engine.layer import static_bed_layer_velocity
 from bedsim.engine.state import MOBILE, STATIC, Grains, Physics, make_grains, make_physics
@@ -42,6 +50,24 @@ class Scene:
     initial_layer_velocity: float  # U_s(0) (m/s)
     equilibrium_layer_velocity: float  # static-bed root (m/s), NaN when not computed
 
+    @property
+    def features(self) -> Features:
+        """The processes compiled into this scene's step (``engine.features``)."""
+        return self.physics.features
+
+
+def scene_features(config, *, energy_audit: bool = False) -> Features:
+    """What the step of ``config`` (a RunConfig) needs; energy_audit: count collisions
+    that gain kinetic energy (a diagnostic, off unless asked for)."""
+    saltation = config.scene.kind == "saltation"
+    return make_features(
+        coupled_flow=not saltation,
+        impact_entrainment=not saltation and math.isfinite(config.collisions.impact_threshold),
+        mobile_collisions=not saltation or len(config.scene.grain_diameters) > 1,
+        sheltering=config.shelter.length > 0.0,
+        energy_audit=energy_audit,
+    )
+
 
 def _released_grains(bed: BedArrays, diameters, release_height, length_x, length_y, rng):
     """Centres (m) of grains released at rest above the bed, spread evenly across y."""
@@ -55,8 +81,12 @@ def _released_grains(bed: BedArrays, diameters, release_height, length_x, length
     return pos
 
 
-def build_scene(config, bed: BedArrays, bed_spec) -> Scene:
-    """Engine state for ``config`` (a RunConfig) over ``bed``, whose spec (BedSpec) is ``bed_spec``."""
+def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None = None) -> Scene:
+    """Engine state for ``config`` (a RunConfig) over ``bed``, whose spec (BedSpec) is ``bed_spec``.
+
+    The step contains ``features`` (default ``scene_features(config)``, no optional
+    diagnostic).
+    """
     fluid = config.fluid
     grains_spec = bed_spec.grains
     d50 = grains_spec.d50
@@ -93,6 +123,7 @@ def build_scene(config, bed: BedArrays, bed_spec) -> Scene:
         added_mass=fluid.added_mass_coefficient,
         impact_threshold=math.inf if saltation else config.collisions.impact_threshold,
         smallest_diameter=float(diameter.min()),
+        features=features if features is not None else scene_features(config),
     )
     n = diameter.shape[0]
     entrainable = np.ones(n, dtype=bool)
@@ -103,8 +134,7 @@ def build_scene(config, bed: BedArrays, bed_spec) -> Scene:
         stress = config.flow.shear_stress_pa(rho_s, d50, fluid.density)
     floor = config.flow.layer_thickness_floor or d50
     flow = make_flow(n, applied_stress=stress, fluid_density=fluid.density, area=lx * ly,
-                     thickness_floor=floor, feedback=not saltation,
-                     shelter_length=config.shelter.length, d_max=d_max, entrainable=entrainable)
+                     thickness_floor=floor, shelter_length=config.shelter.length, d_max=d_max, entrainable=entrainable)
     prepare(grains, physics, flow)
     tau_star = stress / ((rho_s - fluid.density) * STANDARD_GRAVITY * d50)
     equilibrium = math.nan

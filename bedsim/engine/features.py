@@ -1,0 +1,64 @@
+"""Which processes a scene's compiled step contains (issue 5.3, MODEL.md sec. 8).
+
+A scene pays only for what it uses: a process it does not use is compiled out of the
+step, not skipped by an ``if`` at run time. ``Features`` names the optional processes;
+``bedsim.run.scene`` chooses them from the run config, and they travel to the kernels
+as ``Physics.features``.
+
+How they are compiled out. Each switch is either ``ON`` (True) or ``OFF`` (None), and
+kernels test it only as ``p.features.x is not None`` (or ``is None``). Numba types a
+None as its own type ``none``, so two feature sets give two argument *types* of
+``Physics``, and every kernel that takes ``p`` is compiled once per feature set. In
+each specialisation ``x is None`` compares types, not values: it is a constant, and the
+optimiser deletes the branch it rules out together with every call in it (the tests
+read the machine code's LLVM to check). Each specialisation is a separate signature of
+the same kernel, so ``cache=True`` stores it on disk like any other signature and a
+fresh process finds it again.
+
+Why not a factory of closures (``build_step(flags)`` capturing plain booleans)? Numba
+keys a cached closure on its captured values, which works for booleans, but a step
+built from specialised sub-kernels must capture those kernels, and a dispatcher
+pickles differently in every process: the cache then never hits (checked with numba
+0.68: each fresh process compiled again and added an entry). Types need neither.
+
+The switches (True: the process is in the step):
+
+- ``coupled_flow``: U_s and h_s follow the saltation-layer balance, eq. 2.4. Off: U_s
+  stays at its starting value and no drag sum, height sort or layer update is done.
+- ``impact_entrainment``: a static grain struck hard enough is dislodged (MODEL.md
+  sec. 6). Off: every blow on a static grain follows eq. 2.3 (a frozen bed).
+- ``mobile_collisions``: moving grains collide with one another (eq. 2.2). Off: they
+  do not see one another (only where no two grains can move at once).
+- ``sheltering``: wakes and exposure (eq. 2.5). Off: every exposure stays 1.
+- ``energy_audit``: count collisions that gain kinetic energy (counter
+  ``energy_gains``), a diagnostic that ``bedsim check stability`` reads.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+ON = True
+"""A switch that is on (numba type ``boolean``)."""
+OFF = None
+"""A switch that is off (numba type ``none``)."""
+
+FEATURE_NAMES = ("coupled_flow", "impact_entrainment", "mobile_collisions", "sheltering", "energy_audit")
+
+Features = namedtuple("Features", FEATURE_NAMES)
+
+
+def make_features(*, coupled_flow=True, impact_entrainment=True, mobile_collisions=True,
+                  sheltering=True, energy_audit=True) -> Features:
+    """A ``Features`` from plain booleans (each True: the process is compiled in)."""
+    flags = (coupled_flow, impact_entrainment, mobile_collisions, sheltering, energy_audit)
+    return Features(*(ON if flag else OFF for flag in flags))
+
+
+EVERYTHING = make_features()
+"""Every process compiled in: the general step (and the engine's default)."""
+
+
+def describe(features: Features) -> dict[str, bool]:
+    """The switches as plain booleans, by name."""
+    return {name: value is not OFF for name, value in zip(FEATURE_NAMES, features)}

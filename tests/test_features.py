@@ -1,0 +1,146 @@
+"""A scene's compiled step leaves out what the scene does not use (issue 5.3), and moves
+the grains exactly as the general step does.
+
+What is compiled in is read from the optimised LLVM of a fresh (uncached) compile of
+the step: a kernel that survives, called or inlined, leaves its mangled name in the
+module (a call, or the alias scopes of its inlined arguments); one whose only call sat
+in a branch the feature types rule out leaves none.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+from bedsim.config.run_models import RunConfig
+from bedsim.engine import cells, contacts, drift, shelter, transport
+from bedsim.engine.features import EVERYTHING, ON, describe, make_features
+from bedsim.engine.state import C_ENERGY_GAINS, counters_dict
+from bedsim.run.scene import build_scene, scene_features
+
+from engine_helpers import physics, scene
+
+pytestmark = pytest.mark.physics
+
+TRANSPORT = {"flow": {"shear_stress": 15.0}}
+NO_SHELTER = {"flow": {"shear_stress": 15.0}, "shelter": {"length": 0.0}}
+SALTATION_ONE = {"scene": {"kind": "saltation", "layer_velocity": 0.8, "grain_diameters": [0.004]}}
+SALTATION_SEVERAL = {"scene": {"kind": "saltation", "layer_velocity": 0.8,
+                               "grain_diameters": [0.004, 0.003, 0.005, 0.004, 0.0035, 0.0045]}}
+
+WAKE_CODE = (shelter.exposure_at, cells.wake_strip, transport.mark_wake, transport.mark_previous_wakes,
+             transport.update_mobile_exposures)
+LAYER_CODE = (transport.merged_thickness, transport.sort_by_height)  # h_s, beside the U_s update
+IMPACT_CODE = (drift.strike_surface_grain, contacts.impact_on_static, drift.support_normals)
+PAIR_CODE = (contacts.collide_mobile_pair,)
+
+
+def _config(small_bed, tables) -> RunConfig:
+    return RunConfig.model_validate({"bed": {"path": str(small_bed.path)}, **tables})
+
+
+def _scene(small_bed, tables, features=None):
+    config = _config(small_bed, tables)
+    return build_scene(config, small_bed.arrays, small_bed.spec, features=features)
+
+
+def _mangled(kernel) -> str:
+    """The start of the mangled name numba gives ``kernel``'s compiled functions."""
+    parts = kernel.py_func.__module__.split(".") + [kernel.py_func.__qualname__]
+    return "_ZN" + "".join(f"{len(part)}{part}" for part in parts) + "B"
+
+
+def _compiled_in(kernel, args, candidates) -> set[str]:
+    """Names of the ``candidates`` kernels whose code is in ``kernel`` compiled for ``args``."""
+    fresh = numba.njit(cache=False, nogil=True, error_model="numpy")(kernel.py_func)
+    signature = tuple(numba.typeof(a) for a in args)
+    fresh.compile(signature)
+    llvm = fresh.inspect_llvm(signature)
+    return {c.py_func.__name__ for c in candidates if _mangled(c) in llvm}
+
+
+def _names(kernels) -> set[str]:
+    return {k.py_func.__name__ for k in kernels}
+
+
+def test_scene_features_follow_the_config(small_bed):
+    on = describe(scene_features(_config(small_bed, TRANSPORT)))
+    assert on == {"coupled_flow": True, "impact_entrainment": True, "mobile_collisions": True,
+                  "sheltering": True, "energy_audit": False}
+    assert not describe(scene_features(_config(small_bed, NO_SHELTER)))["sheltering"]
+    assert describe(scene_features(_config(small_bed, TRANSPORT), energy_audit=True))["energy_audit"]
+    one = describe(scene_features(_config(small_bed, SALTATION_ONE)))
+    assert one == {"coupled_flow": False, "impact_entrainment": False, "mobile_collisions": False,
+                   "sheltering": True, "energy_audit": False}
+    assert describe(scene_features(_config(small_bed, SALTATION_SEVERAL)))["mobile_collisions"]
+
+
+def test_a_step_without_sheltering_contains_no_wake_or_exposure_code(small_bed):
+    for tables, expected in ((TRANSPORT, _names(WAKE_CODE)), (NO_SHELTER, set())):
+        sc = _scene(small_bed, tables)
+        found = _compiled_in(transport.transport_step, (sc.grains, sc.physics, sc.flow), WAKE_CODE)
+        assert found == expected, tables
+
+
+def test_the_saltation_step_contains_no_layer_update_impact_entrainment_or_pair_collisions(small_bed):
+    candidates = LAYER_CODE + IMPACT_CODE + PAIR_CODE
+    for tables, expected in ((TRANSPORT, _names(candidates)), (SALTATION_ONE, set()),
+                             (SALTATION_SEVERAL, _names(PAIR_CODE))):
+        sc = _scene(small_bed, tables)
+        found = _compiled_in(transport.transport_step, (sc.grains, sc.physics, sc.flow), candidates)
+        assert found == expected, tables
+
+
+def _head_on_collision(audit, restitution):
+    """Two 4 mm grains meeting head on at 2 m/s; returns the grains after one drift."""
+    g = scene([(0.015, 0.02, 0.02), (0.025, 0.02, 0.02)], [0.004, 0.004], [True, True])
+    g.vel[0, 0], g.vel[1, 0] = 1.0, -1.0
+    p = physics(dt=1e-2, restitution=restitution, features=make_features(energy_audit=audit))
+    drift.drift(g, p, p.time_step)
+    return g, p
+
+
+def test_the_energy_audit_is_compiled_in_only_when_asked_for():
+    # restitution above 1 makes the collision gain energy: only the audit notices
+    audited, p_on = _head_on_collision(True, 1.5)
+    silent, p_off = _head_on_collision(False, 1.5)
+    assert audited.counters[C_ENERGY_GAINS] == 1 and silent.counters[C_ENERGY_GAINS] == 0
+    assert np.array_equal(audited.vel, silent.vel) and np.array_equal(audited.pos, silent.pos)
+    assert counters_dict(silent)["grain_collisions"] == 1
+    for g, p, expected in ((audited, p_on, {"pair_energy"}), (silent, p_off, set())):
+        assert _compiled_in(drift.drift, (g, p, p.time_step), (drift.pair_energy,)) == expected
+
+
+def _general(features):
+    """The step with every process in that does not change the physics of ``features``:
+    all but the flow coupling, which the saltation scene fixes by design."""
+    return EVERYTHING._replace(coupled_flow=features.coupled_flow)
+
+
+@pytest.mark.parametrize("tables, steps", [(TRANSPORT, 150), (NO_SHELTER, 150), (SALTATION_ONE, 500),
+                                           (SALTATION_SEVERAL, 500)],
+                         ids=["transport", "no shelter", "saltation, one grain", "saltation, six grains"])
+def test_each_specialised_step_moves_the_grains_exactly_like_the_general_step(small_bed, tables, steps):
+    special = _scene(small_bed, tables)
+    general = _scene(small_bed, tables, features=_general(special.features))
+    assert special.features != general.features
+    for sc in (special, general):
+        transport.advance_transport(sc.grains, sc.physics, sc.flow, steps)
+    a, b = special.grains, general.grains
+    for name in ("pos", "vel", "state", "exposure", "layer_velocity", "momentum", "supports"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert np.array_equal(special.flow.acc, general.flow.acc)
+    keep = np.arange(a.counters.size) != C_ENERGY_GAINS
+    assert np.array_equal(a.counters[keep], b.counters[keep])
+    assert counters_dict(a)["plane_collisions"] + counters_dict(a)["static_collisions"] > 0
+    if special.features.mobile_collisions is ON and special.kind == "saltation":
+        assert counters_dict(a)["grain_collisions"] > 0  # the released grains meet
+
+
+def test_the_benchmark_compares_two_steps_from_one_state(small_bed):
+    from bedsim.bench_transport import measure
+
+    r = measure("transport", 15.0, 0.02, 0.02, {"path": str(small_bed.path)}, 8.0, "energy_audit")
+    assert r["comparison"] == "energy_audit" and r["variant_ratio"] > 0.0
+    assert r["variant_moving_grains"] == r["moving_grains"]  # the audit changes no grain's path
