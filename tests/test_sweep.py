@@ -12,7 +12,7 @@ from bedsim.config.io import load_config, normalised_toml, spec_hash, validate_c
 from bedsim.config.run_models import RunConfig
 from bedsim.config.sweep_models import SWEPT_FIELDS, SweepConfig, sweep_hash
 from bedsim.errors import ConfigError
-from bedsim.sweep.execute import longest_first
+from bedsim.sweep.execute import longest_first, warm_every_scene
 from bedsim.sweep.expand import expand
 
 pytestmark = pytest.mark.contract
@@ -205,3 +205,12 @@ def test_a_swept_time_step_must_divide_the_output_interval(tmp_path: Path) -> No
     with pytest.raises(ConfigError) as refused:
         expand(load(tmp_path, SPEC.replace("seed = [0, 3]", "time_step = [0.004]")), "sweep.toml")
     assert "time_step = 0.004" in str(refused.value) and "output_interval" in str(refused.value)
+
+
+def test_parallel_workers_find_every_compiled_step_warmed(tmp_path: Path) -> None:
+    # shelter length 0 compiles a step without sheltering: it is warmed too, once
+    spec = SPEC.replace("seed = [0, 3]", "shelter_length = [0.0, 8.0, 4.0]")
+    warmed = []
+    count = warm_every_scene(expand(load(tmp_path, spec)), None, warm=lambda config, bed: warmed.append(config))
+    assert count == len(warmed) == 2
+    assert sorted(config.shelter.length for config in warmed) == [0.0, 8.0]

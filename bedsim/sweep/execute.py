@@ -47,10 +47,10 @@ from bedsim.engine.transport import (
 from bedsim.errors import BedsimError
 from bedsim.run.bedsource import StoredBed, obtain_bed
 from bedsim.run.loop import TRACK_COLUMNS, run_scene
-from bedsim.run.scene import build_scene
+from bedsim.run.scene import build_scene, scene_features
 from bedsim.sweep.expand import SweptRun, swept_text
 
-__all__ = ["RunOutcome", "run_sweep", "check_sweep_folder", "warm_kernels", "SWEEP_FILE",
+__all__ = ["RunOutcome", "run_sweep", "check_sweep_folder", "warm_kernels", "warm_every_scene", "SWEEP_FILE",
            "DASK_MISSING"]
 
 SWEEP_FILE = "sweep.toml"
@@ -121,6 +121,20 @@ def warm_kernels(config: RunConfig, bed: StoredBed) -> None:
         advance_recording(g, p, f, 0, 1, 1, scene.tracked, buffer)
     else:
         advance_transport(g, p, f, 1)
+
+
+def warm_every_scene(pending: Sequence[SweptRun], bed: StoredBed, warm=warm_kernels) -> int:
+    """``warm`` (default ``warm_kernels``) over ``bed`` once for each distinct compiled
+    step among the ``pending`` runs (``run.scene.scene_features``: shelter length 0 or
+    a saltation scene has its own), so that parallel workers only load them from the
+    cache and never compile into it at once. Returns how many were warmed."""
+    seen = set()
+    for run in pending:
+        features = scene_features(run.config)
+        if features not in seen:
+            seen.add(features)
+            warm(run.config, bed)
+    return len(seen)
 
 
 def _say_to_stderr(message: str) -> None:
@@ -283,10 +297,10 @@ def run_sweep(sweep: SweepConfig, runs: Sequence[SweptRun], *, workers: int = 1,
         beds = _obtain_beds(pending, runs_dir, say, bed_progress)
         _claim_sweep_folder(sweep, folder)
         if client is not None:
-            warm_kernels(pending[0].config, beds[0])
+            warm_every_scene(pending, beds[0])
             results = _on_dask(longest_first(pending), client, runs_dir, cwd)
         elif workers > 1 and len(pending) > 1:
-            warm_kernels(pending[0].config, beds[0])
+            warm_every_scene(pending, beds[0])
             results = _in_local_processes(longest_first(pending), workers, runs_dir, cwd)
         else:
             results = _in_this_process(pending, runs_dir, cwd, say)
