@@ -96,8 +96,9 @@ def _log_axes(axes, floor: float) -> None:
 def transport_figure(points: Sequence[SeriesPoint], laws: Iterable[str] = FIGURE_LAWS,
                      floor: float = PHI_FLOOR, title: str | None = None):
     """phi against tau* (both 1) on log-log axes: the model's points (mean and standard
-    error over replicate beds) and each law of ``laws`` (keys of TRANSPORT_LAWS) as a
-    line. Points with phi <= ``floor`` are drawn as triangles at ``floor``."""
+    error over replicate beds, each bed's run as a small grey dot) and each law of
+    ``laws`` (keys of TRANSPORT_LAWS) as a line. Points with phi <= ``floor`` are drawn
+    as triangles at ``floor``."""
     plt = _pyplot()
     figure, axes = plt.subplots(figsize=(6.4, 4.8), dpi=DPI)
     tau = np.array([p.tau_star for p in points])
@@ -107,7 +108,11 @@ def transport_figure(points: Sequence[SeriesPoint], laws: Iterable[str] = FIGURE
         law = TRANSPORT_LAWS[name]
         phi = np.asarray(law.function(grid), dtype=float)
         axes.plot(grid, np.where(phi > 0, phi, np.nan), label=law.name, linewidth=1.2)
-    _draw_points(axes, points, floor, fmt="o", color="black", label="bedsim (DPM)", zorder=5)
+    runs = [(p.tau_star, phi) for p in points if p.replicates > 1 for phi in p.phi_runs.values() if phi > floor]
+    if runs:
+        axes.plot(*zip(*runs, strict=True), "o", color="grey", markersize=3, alpha=0.7, linestyle="none",
+                  label="each bed", zorder=4)
+    _draw_points(axes, points, floor, fmt="o", color="black", label="bedsim (DPM), mean over beds", zorder=5)
     _log_axes(axes, floor)
     axes.set_title(title or r"Bedload transport against Shields number")
     figure.tight_layout()
