@@ -161,12 +161,15 @@ def timeseries_figure(run: xr.Dataset, title: str | None = None):
     thickness = middle.twinx()
     thickness.plot(time, 1e3 * run["layer_thickness"].values, linewidth=0.6, color="tab:orange")
     thickness.set_ylabel(r"$h_s$ (mm)", color="tab:orange")
-    bottom.plot(time, run["tau_drag_mobile"].values, linewidth=0.6, label="fluid drag on moving grains")
-    bottom.plot(time, run["tau_collision_loss"].values, linewidth=0.6, label="collision + deposition loss")
-    bottom.plot(time, run["momentum_budget_residual"].values, linewidth=0.6, label="budget residual")
+    bottom.plot(time, run["tau_collision_loss"].values, linewidth=0.6, color="tab:orange",
+                label="collision + deposition loss")
+    bottom.plot(time, run["tau_drag_mobile"].values, linewidth=0.6, color="tab:blue", alpha=0.7,
+                label="fluid drag on moving grains")
+    bottom.plot(time, run["momentum_budget_residual"].values, linewidth=0.8, color="tab:green",
+                label="budget residual")
     bottom.set_ylabel("momentum flux (Pa)")
     bottom.set_xlabel("time (s)")
-    bottom.legend(fontsize=8, loc="upper right")
+    bottom.legend(fontsize=8, loc="lower right")
     for axes in (top, middle, bottom):
         axes.grid(True, alpha=0.25)
     figure.suptitle(title or "Transport, saltation layer and momentum budget")
