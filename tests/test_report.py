@@ -101,7 +101,11 @@ def test_the_report_states_threshold_slope_ratios_and_sensitivities() -> None:
     taus = (0.03, 0.05, 0.1, 0.3, 0.45, 0.6)
     rows = [(t, 0.5, 8.0, seed, power_law(t) if t > 0.05 else 0.0) for t in taus for seed in (PAPER_SEED, 1)]
     rows += [(t, rn, 8.0, PAPER_SEED, 1.1 * power_law(t)) for t in (0.1, 0.3) for rn in (0.2, 0.7)]
+    rows += [(0.05, rn, 8.0, PAPER_SEED, 0.0) for rn in (0.2, 0.7)]
     text = series_report(table(rows), bed_seed=PAPER_SEED)
+    assert "| 0.05 | 0 | 0 | 0 | – (φ ≤ 0.0001 for all) |" in text, "no spread where nothing moves"
+    spread = (1.1 - 1.0) / ((1.1 + 1.0 + 1.1) / 3)
+    assert f"| {1.1 * power_law(0.1):.4g} | {100 * spread:.0f} % |" in text
     assert "Transport starts between τ* = 0.05" in text and "and τ* = 0.1 " in text
     assert "over τ* ≥ 0.3 (3 points) is 1.70" in text
     assert "| 0.3 | 19.4 | " + f"{power_law(0.3):.4g}" + " | 0 (2) |" in text, "two equal beds: no spread"

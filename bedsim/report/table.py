@@ -55,12 +55,19 @@ def _phi_text(phi: float) -> str:
     return "0" if phi == 0 else f"{phi:.4g}"
 
 
-def _sensitivity_table(rows: list[Sensitivity], parameter: str) -> str:
+def _spread_text(row: Sensitivity, floor: float) -> str:
+    """The relative spread of a sensitivity row; none where no value transports."""
+    if max(row.phi.values()) <= floor:
+        return f"– (φ ≤ {floor:g} for all)"
+    return "–" if math.isnan(row.spread) else f"{100 * row.spread:.0f} %"
+
+
+def _sensitivity_table(rows: list[Sensitivity], parameter: str, floor: float) -> str:
     """phi at each tau* for each value of ``parameter``, and their relative spread."""
     values = sorted({value for row in rows for value in row.phi})
     header = ["τ*", *(f"{parameter} = {v:g}" for v in values), "(max − min) / mean"]
-    body = [[f"{row.tau_star:g}", *(_phi_text(row.phi[v]) for v in values),
-             "–" if math.isnan(row.spread) else f"{100 * row.spread:.0f} %"] for row in rows]
+    body = [[f"{row.tau_star:g}", *(_phi_text(row.phi[v]) for v in values), _spread_text(row, floor)]
+            for row in rows]
     return markdown_table(header, body)
 
 
@@ -122,5 +129,5 @@ def series_report(series: xr.Dataset, *, restitution: float = 0.5, shelter_lengt
         if rows:
             held = ", ".join(f"{k} = {v:g}" for k, v in base.items())
             lines += [f"### Sensitivity to {parameter} ({held}; bed seed {bed_seed})", "",
-                      _sensitivity_table(rows, parameter)]
+                      _sensitivity_table(rows, parameter, floor)]
     return "\n".join(lines)
