@@ -11,7 +11,7 @@ shelter" repeats 10 Pa with shelter length 0 (its own physics: other grains move
 and the saltation scene runs on a bed a tenth the size too (its cost per step should
 not depend on the bed).
 
-What a scene leaves out of its compiled step (``engine.features``, issue 5.3) is
+What a scene leaves out of its compiled step (``engine.features``) is
 measured on one state: after the spin-up the state is copied, and the step as the
 scene compiles it and a variant of it (sheltering compiled out; the energy audit
 compiled in) each run the same stretch from that copy, in turns, the fastest of
@@ -180,7 +180,7 @@ def _run_case(job: list) -> dict | str:
 
 
 def _summary(results: dict[str, dict]) -> list[str]:
-    """The specialisation figures of issue 5.3 from the cases that ran."""
+    """What the scenes leave out, in figures, from the cases that ran."""
     lines = []
     big, small = results.get("saltation, 1 grain"), results.get("saltation, 1 grain, bed a tenth the size")
     if big and small:

@@ -1,4 +1,4 @@
-"""A scene's compiled step leaves out what the scene does not use (issue 5.3), and moves
+"""A scene's compiled step leaves out what the scene does not use, and moves
 the grains exactly as the general step does.
 
 What is compiled in is read from the optimised LLVM of a fresh (uncached) compile of

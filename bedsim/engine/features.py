@@ -1,4 +1,4 @@
-"""Which processes a scene's compiled step contains (issue 5.3, MODEL.md sec. 8).
+"""Which processes a scene's compiled step contains (MODEL.md sec. 8).
 
 A scene pays only for what it uses: a process it does not use is compiled out of the
 step, not skipped by an ``if`` at run time. ``Features`` names the optional processes;
