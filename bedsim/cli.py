@@ -65,6 +65,7 @@ from bedsim.config.run_models import BedFileRef
 from bedsim.errors import BedFileError, BedsimError
 from bedsim.laws import TRANSPORT_LAWS, evaluate_laws
 from bedsim.progress import ProgressBar
+from bedsim.textformat import markdown_table
 
 __all__ = ["EXIT_USER_ERROR", "app"]
 
@@ -370,11 +371,12 @@ def sweep_command(
     ] = False,
 ) -> None:
     """Run every run of a sweep: the base run spec with each combination of the [sweep]
-    lists (tau_star or shear_stress, restitution, shelter_length, seed).
+    lists (tau_star or shear_stress, restitution, shelter_length, seed, time_step,
+    bed_seed: each bed seed settles its own bed, the replicates of a transport run).
 
     Each run goes to SWEEP-FOLDER/<run id> (the id is the hash of its normalised run
     spec; the folder is [sweep] out, default runs/sweep-<sweep hash>), which also holds
-    sweep.toml. All runs share one stored bed. A run that finished is not run again and
+    sweep.toml. All runs share one stored bed (one per bed seed). A run that finished is not run again and
     an unfinished one resumes from its checkpoint, so a killed sweep run again finishes
     what is missing. A run that fails is reported with its id on stderr and the others
     go on; the sweep then exits with status 2. Prints the sweep folder (or, with --json,
@@ -445,11 +447,11 @@ def collect_command(
     ] = False,
 ) -> None:
     """Gather finished runs into one table along a "run" dimension, sorted by tau_star,
-    then restitution, shelter_length and seed.
+    then restitution, shelter_length, seed and bed seed.
 
-    Columns: run_id, tau_star, shear_stress, restitution, shelter_length and seed (from
-    each run's config.toml), phi_mean, phi_stderr, equilibrium_start_s,
-    layer_velocity_m_s and wall_time_s (from its summary.json). An unfinished run (no
+    Columns: run_id, tau_star, shear_stress, restitution, shelter_length, seed and
+    bed_seed (from each run's config.toml), bed_hash, phi_mean, phi_stderr,
+    equilibrium_start_s, layer_velocity_m_s and wall_time_s (from its summary.json). An unfinished run (no
     summary.json) is left out with a note on stderr, or refused with --strict. Prints
     the files written on stdout.
     """
@@ -525,13 +527,11 @@ def _ladder_table(title: str, rungs, columns) -> str:
     """A markdown table of one convergence ladder."""
     from bedsim.numerics.convergence import fitted_order, observed_orders
 
-    lines = [f"{title} (fitted order of the error envelope: {fitted_order(rungs):.2f})", "",
-             "| step (s) | wall (s) | error | observed order | " + " | ".join(columns) + " |",
-             "|---|---|---|---|" + "---|" * len(columns)]
-    for rung, order in zip(rungs, observed_orders(rungs)):
-        extras = " | ".join(f"{rung.extra[c]:.4g}" for c in columns)
-        lines.append(f"| {rung.time_step:g} | {rung.wall_time_s:.3g} | {rung.error:.3e} | {order:.2f} | {extras} |")
-    return "\n".join(lines) + "\n"
+    rows = [[f"{rung.time_step:g}", f"{rung.wall_time_s:.3g}", f"{rung.error:.3e}", f"{order:.2f}",
+             *(f"{rung.extra[c]:.4g}" for c in columns)]
+            for rung, order in zip(rungs, observed_orders(rungs), strict=True)]
+    return (f"{title} (fitted order of the error envelope: {fitted_order(rungs):.2f})\n\n"
+            + markdown_table(["step (s)", "wall (s)", "error", "observed order", *columns], rows))
 
 
 def _duration_tables(folders: list[Path]) -> list[str]:
@@ -548,26 +548,23 @@ def _duration_tables(folders: list[Path]) -> list[str]:
         interval = float(series.attrs["output_interval"])
         runs.append((series["phi"].values, interval))
         rows = duration_ladder(series["phi"].values, interval, float(summary.get("wall_time_s", math.nan)))
-        lines = [f"Statistics: standard error of phi against duration, {folder} "
-                 f"(fitted exponent {rows[-1]['exponent']:.2f}; ideal -0.5)", "",
-                 "| duration (s) | wall (s) | phi mean | phi stderr |", "|---|---|---|---|"]
-        lines += [f"| {r['duration_s']:g} | {r['wall_time_s']:.3g} | {r['phi_mean']:.4g} | {r['phi_stderr']:.3g} |"
-                  for r in rows]
-        tables.append("\n".join(lines) + "\n")
+        tables.append(f"Statistics: standard error of phi against duration, {folder} "
+                      f"(fitted exponent {rows[-1]['exponent']:.2f}; ideal -0.5)\n\n" + markdown_table(
+                          ["duration (s)", "wall (s)", "phi mean", "phi stderr"],
+                          [[f"{r['duration_s']:g}", f"{r['wall_time_s']:.3g}", f"{r['phi_mean']:.4g}",
+                            f"{r['phi_stderr']:.3g}"] for r in rows]))
     if len(runs) >= 2:
         try:
             rows = replicate_duration_ladder(runs)
         except ValueError as error:
             raise BedsimError(f"--from-run: {error}") from None
         last = rows[-1]
-        lines = [f"Statistics across the {len(runs)} runs: standard error of phi against duration "
-                 f"(fitted exponents: batch means {last['batch_stderr_exponent']:.2f}, across runs "
-                 f"{last['between_stderr_exponent']:.2f}; ideal -0.5)", "",
-                 "| duration (s) | phi mean | mean batch-means stderr | stderr across runs |",
-                 "|---|---|---|---|"]
-        lines += [f"| {r['duration_s']:g} | {r['phi_mean']:.4g} | {r['batch_stderr']:.3g} | "
-                  f"{r['between_stderr']:.3g} |" for r in rows]
-        tables.append("\n".join(lines) + "\n")
+        tables.append(f"Statistics across the {len(runs)} runs: standard error of phi against duration "
+                      f"(fitted exponents: batch means {last['batch_stderr_exponent']:.2f}, across runs "
+                      f"{last['between_stderr_exponent']:.2f}; ideal -0.5)\n\n" + markdown_table(
+                          ["duration (s)", "phi mean", "mean batch-means stderr", "stderr across runs"],
+                          [[f"{r['duration_s']:g}", f"{r['phi_mean']:.4g}", f"{r['batch_stderr']:.3g}",
+                            f"{r['between_stderr']:.3g}"] for r in rows]))
     return tables
 
 

@@ -16,13 +16,9 @@ from bedsim.config.introspect import (
     unit_of,
 )
 from bedsim.config.models import SettleConfig
+from bedsim.textformat import markdown_table
 
 __all__ = ["config_reference_markdown"]
-
-
-def _cell(text: str) -> str:
-    """Escape a markdown table cell."""
-    return text.replace("|", "\\|").replace("\n", " ")
 
 
 def config_reference_markdown(model: type[BaseModel] = SettleConfig) -> str:
@@ -33,10 +29,7 @@ def config_reference_markdown(model: type[BaseModel] = SettleConfig) -> str:
     A table that takes one of several forms lists each form's fields, and their
     descriptions end with the form, e.g. '(only where scene.kind = "saltation")'.
     """
-    lines = [
-        "| key | unit | default | allowed | description |",
-        "|---|---|---|---|---|",
-    ]
+    rows = []
     for dotted, _owner, _name, info, form in iter_field_forms(model):
         if info.default is PydanticUndefined and info.default_factory is None:
             default = "(required)"
@@ -58,5 +51,5 @@ def config_reference_markdown(model: type[BaseModel] = SettleConfig) -> str:
             allowed,
             description_of(info) + (f" (only {form})" if form else ""),
         )
-        lines.append("| " + " | ".join(_cell(c) for c in row) + " |")
-    return "\n".join(lines) + "\n"
+        rows.append(list(row))
+    return markdown_table(["key", "unit", "default", "allowed", "description"], rows)

@@ -174,11 +174,17 @@ def duration_ladder(phi: np.ndarray, output_interval: float, wall_time_s: float,
         duration = count * output_interval
         rows.append({"duration_s": duration, "wall_time_s": wall_time_s * (start + count) / phi.size,
                      "phi_mean": estimate.mean, "phi_stderr": estimate.stderr})
-    x = np.log([r["duration_s"] for r in rows])
-    y = np.log([r["phi_stderr"] for r in rows])
-    slope = float(np.polyfit(x, y, 1)[0]) if np.all(np.isfinite(y)) else math.nan
-    rows[-1]["exponent"] = slope
+    rows[-1]["exponent"] = _duration_exponent(rows, "phi_stderr")
     return rows
+
+
+def _duration_exponent(rows: list[dict], key: str) -> float:
+    """The least-squares slope of log rows[key] against log duration (NaN where an
+    error is 0 or not finite)."""
+    x = np.log([r["duration_s"] for r in rows])
+    with np.errstate(divide="ignore"):
+        y = np.log([r[key] for r in rows])
+    return float(np.polyfit(x, y, 1)[0]) if np.all(np.isfinite(y)) else math.nan
 
 
 def replicate_duration_ladder(runs: list[tuple[np.ndarray, float]], fractions=(0.125, 0.25, 0.5, 1.0)) -> list[dict]:
@@ -210,8 +216,6 @@ def replicate_duration_ladder(runs: list[tuple[np.ndarray, float]], fractions=(0
         rows.append({"duration_s": count * tails[0][1], "phi_mean": float(np.mean(means)),
                      "batch_stderr": float(np.mean(stderrs)),
                      "between_stderr": float(np.std(means, ddof=1) / math.sqrt(len(means)))})
-    x = np.log([r["duration_s"] for r in rows])
     for key in ("batch_stderr", "between_stderr"):
-        y = np.log([r[key] for r in rows])
-        rows[-1][f"{key}_exponent"] = float(np.polyfit(x, y, 1)[0]) if np.all(np.isfinite(y)) else math.nan
+        rows[-1][f"{key}_exponent"] = _duration_exponent(rows, key)
     return rows

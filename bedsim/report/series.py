@@ -19,7 +19,7 @@ from bedsim.laws import evaluate_laws
 
 __all__ = ["SeriesPoint", "series_points", "select_runs", "transport_threshold", "log_slopes",
            "high_stress_slope", "law_ratios", "Sensitivity", "sensitivity", "PHI_FLOOR",
-           "PAPER_LAWS", "HIGH_STRESS_FROM", "PARAMETERS"]
+           "PAPER_LAWS", "HIGH_STRESS_FROM", "PARAMETERS", "MATCH"]
 
 PHI_FLOOR = 1.0e-4
 """phi below which a run counts as no transport (1): about one 4 mm grain moving on and

@@ -13,6 +13,7 @@ import xarray as xr
 
 from bedsim.report.series import (
     HIGH_STRESS_FROM,
+    MATCH,
     PHI_FLOOR,
     Sensitivity,
     high_stress_slope,
@@ -90,7 +91,7 @@ def series_report(series: xr.Dataset, *, restitution: float = 0.5, shelter_lengt
     header = ["τ*", "τ0 (Pa)", "φ", "± (beds)", *(SHORT_NAMES.get(k, k) for k in ratios), "local slope"]
     body = []
     for k, point in enumerate(points):
-        at = np.flatnonzero(np.abs(tau_all - point.tau_star) <= 1e-9)
+        at = np.flatnonzero(np.abs(tau_all - point.tau_star) <= MATCH)
         body.append([
             f"{point.tau_star:g}", f"{float(stress[at[0]]):.3g}", _phi_text(point.phi_mean),
             f"{point.phi_error:.2g} ({point.replicates})",

@@ -8,9 +8,10 @@ sweep, run again, finishes only what is missing. The sweep folder holds sweep.to
 normalised sweep spec, and refuses a sweep of another spec.
 
 Before any worker starts, the shared bed (one per bed seed) is loaded (settled and
-stored first if it is missing) and, when runs go to other processes, every kernel a run calls is compiled or
-loaded from the numba cache here, so that the workers load compiled code from the
-cache instead of each compiling it at the same time.
+stored first if it is missing) and, when runs go to other processes, every kernel a
+run calls is compiled or loaded from the numba cache here, once per compiled scene, so
+that the workers load compiled code from the cache instead of each compiling it at the
+same time; they then get the longest runs first.
 
 On a dask cluster every worker must import bedsim and see the sweep folder, the runs/
 folder and the bed file at the same paths as this process (a shared file system);
@@ -50,8 +51,8 @@ from bedsim.run.loop import TRACK_COLUMNS, run_scene
 from bedsim.run.scene import build_scene, scene_features
 from bedsim.sweep.expand import SweptRun, swept_text
 
-__all__ = ["RunOutcome", "run_sweep", "check_sweep_folder", "warm_kernels", "warm_every_scene", "SWEEP_FILE",
-           "DASK_MISSING"]
+__all__ = ["RunOutcome", "run_sweep", "check_sweep_folder", "warm_kernels", "warm_every_scene",
+           "longest_first", "SWEEP_FILE", "DASK_MISSING"]
 
 SWEEP_FILE = "sweep.toml"
 """The normalised sweep spec, in the sweep folder."""
@@ -296,12 +297,13 @@ def run_sweep(sweep: SweepConfig, runs: Sequence[SweptRun], *, workers: int = 1,
     try:
         beds = _obtain_beds(pending, runs_dir, say, bed_progress)
         _claim_sweep_folder(sweep, folder)
+        if client is not None or (workers > 1 and len(pending) > 1):
+            warm_every_scene(pending, beds[0])
+            ordered = longest_first(pending)
         if client is not None:
-            warm_every_scene(pending, beds[0])
-            results = _on_dask(longest_first(pending), client, runs_dir, cwd)
+            results = _on_dask(ordered, client, runs_dir, cwd)
         elif workers > 1 and len(pending) > 1:
-            warm_every_scene(pending, beds[0])
-            results = _in_local_processes(longest_first(pending), workers, runs_dir, cwd)
+            results = _in_local_processes(ordered, workers, runs_dir, cwd)
         else:
             results = _in_this_process(pending, runs_dir, cwd, say)
         for run, (status, value) in results:
