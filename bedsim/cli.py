@@ -500,7 +500,7 @@ def check_stability_command(
     failed = 0
     if not as_json:
         print("| case | what | result | wall (s) | grains | tau* | max overlap / d | collisions "
-              "| entrainments | halted | jammed deposits | sub-steps |")
+              "| entrainments | halted | jammed deposits | engine's choice |")
         print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for chosen in CASES:
         if case and chosen.name not in case:
@@ -517,10 +517,17 @@ def check_stability_command(
             print(f"| {result.name} | {result.what} | {verdict} | {result.wall_time_s:.1f} "
                   f"| {fig['grains']:.0f} | {fig['tau_star']:.2f} | {fig['max_overlap']:.1e} "
                   f"| {fig['collisions']:.0f} | {fig['entrainments']:.0f} | {fig['halted']:.0f} "
-                  f"| {fig['jammed_deposits']:.0f} | none |", flush=True)
+                  f"| {fig['jammed_deposits']:.0f} | {_engine_choice(fig)} |", flush=True)
     if failed:
         _say(f"bedsim: error: {failed} stability case(s) failed")
         raise typer.Exit(EXIT_CHECK_FAILED)
+
+
+def _engine_choice(figures: dict) -> str:
+    """What the engine chose to stay stable in a stability case, for the table."""
+    if figures.get("rest_speed_raised"):
+        return f"no sub-steps; rest speed raised to {figures['rest_speed']:.3g} m/s"
+    return "none"
 
 
 def _ladder_table(title: str, rungs, columns) -> str:
@@ -578,7 +585,13 @@ def converge(
     ] = None,
     steps: Annotated[
         str, typer.Option("--steps", help="Time steps of the transport ladder (s), comma-separated.")
-    ] = "0.004,0.002,0.001",
+    ] = "0.002,0.001,0.0005",
+    from_series: Annotated[
+        Path | None,
+        typer.Option("--from-series", help="A collected series (bedsim collect) holding runs at several "
+                     "time steps over the same beds: phi against the step, each bed paired with itself.",
+                     show_default=False),
+    ] = None,
     from_run: Annotated[
         list[Path] | None,
         typer.Option("--from-run", help="A finished run folder: standard error of phi against its duration "
@@ -588,7 +601,8 @@ def converge(
 ) -> None:
     """Error against run time: single-grain ladders (settling; saltation bouncing on the
     plane) against a 10 us reference, the transport rate at a ladder of steps beside its
-    standard error, and the standard error of phi against a run's duration."""
+    standard error (one run per step, or replicate beds per step from a collected series),
+    and the standard error of phi against a run's duration."""
     from bedsim.numerics.convergence import single_grain_ladder, transport_ladder
 
     out = [_ladder_table("Settling: one 4 mm grain, 0.512 s in still water; error of its height (m)",
@@ -609,9 +623,22 @@ def converge(
         bed = obtain_bed(run_config, say=_say)
         out.append(_ladder_table(f"Transport: {config}, phi against the finest step",
                                  transport_ladder(run_config, ladder, bed), ["phi_mean", "phi_stderr"]))
+    if from_series is not None:
+        out.append(_step_table_from(from_series))
     if from_run:
         out += _duration_tables(from_run)
     sys.stdout.write("\n".join(out))
+
+
+def _step_table_from(path: Path) -> str:
+    """The paired step study of the collected series at ``path`` (Markdown)."""
+    from bedsim.report.table import step_section
+    from bedsim.sweep.collect import read_series
+
+    section = step_section(read_series([path]))
+    if section is None:
+        raise BedsimError(f"{path}: --from-series needs runs at two or more time steps over the same beds")
+    return section
 
 
 MAX_TAU_STAR_COUNT = 100_000

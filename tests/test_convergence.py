@@ -111,3 +111,23 @@ def test_the_command_sets_replicate_runs_side_by_side(tmp_path, small_bed):
     assert result.exit_code == 0, result.stderr
     assert result.stdout.count("Statistics: standard error of phi against duration") == 2
     assert "Statistics across the 2 runs" in result.stdout and "stderr across runs" in result.stdout
+
+
+def test_the_command_reads_the_step_study_from_a_collected_series(tmp_path, small_bed):
+    for dt in (0.002, 0.001):
+        config = tmp_path / f"dt{dt}.toml"
+        config.write_text(f'[bed]\npath = "{small_bed.path}"\n[flow]\ntau_star = 0.3\n'
+                          f"[run]\nduration = 0.5\noutput_interval = 0.01\ntime_step = {dt}\n")
+        assert CliRunner().invoke(app, ["run", str(config), "--out", str(tmp_path / f"run{dt}")]).exit_code == 0
+    series = tmp_path / "series.nc"
+    collected = CliRunner().invoke(app, ["collect", str(tmp_path / "run0.002"), str(tmp_path / "run0.001"),
+                                         "-o", str(series)])
+    assert collected.exit_code == 0, collected.stderr
+    result = CliRunner().invoke(app, ["converge", "--from-series", str(series)])
+    assert result.exit_code == 0, result.stderr
+    assert "### φ against the time step" in result.stdout
+    assert "| 0.3 | 2 | " in result.stdout and "| 0.3 | 1 | " in result.stdout and "(reference)" in result.stdout
+    one_step = tmp_path / "one.nc"
+    assert CliRunner().invoke(app, ["collect", str(tmp_path / "run0.002"), "-o", str(one_step)]).exit_code == 0
+    refused = CliRunner().invoke(app, ["converge", "--from-series", str(one_step)])
+    assert refused.exit_code == 2 and "two or more time steps" in refused.stderr

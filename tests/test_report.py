@@ -16,6 +16,7 @@ from bedsim.report.series import (
     log_slopes,
     sensitivity,
     series_points,
+    step_study,
     transport_threshold,
 )
 from bedsim.report.table import series_report
@@ -113,3 +114,56 @@ def test_the_report_states_threshold_slope_ratios_and_sensitivities() -> None:
     assert "Sensitivity to shelter_length" not in text, "no shelter length was varied"
     with pytest.raises(ValueError, match="no run with restitution 0.9"):
         series_report(table(rows), restitution=0.9, bed_seed=PAPER_SEED)
+
+
+def stepped(rows: list[tuple[float, int, float, float]]) -> xr.Dataset:
+    """A series of (tau*, bed seed, time step (s), phi) rows at Rn 0.5 and l = 8."""
+    series = table([(t, 0.5, 8.0, seed, phi) for t, seed, _, phi in rows])
+    return series.assign(time_step=("run", np.array([dt for _, _, dt, _ in rows])))
+
+
+def first_order(dt: float, offset: float) -> float:
+    """phi = 0.2 + offset - 5 dt: first order in the step, each bed offset (1)."""
+    return 0.2 + offset - 5.0 * dt
+
+
+def test_the_step_study_pairs_each_bed_with_its_own_finest_run_and_reads_the_order() -> None:
+    offsets = {PAPER_SEED: 0.0, 1: 0.03, 2: -0.02}  # beds far apart: pairing must cancel them
+    steps = (0.004, 0.002, 0.001)
+    rows = [(0.2, seed, dt, first_order(dt, off)) for seed, off in offsets.items() for dt in steps]
+    rows.append((0.2, 3, 0.004, 9.0))  # a bed run at one step only: left out
+    rungs = step_study(stepped(rows))
+    assert [r.time_step for r in rungs] == [0.004, 0.002, 0.001]
+    coarse, middle, finest = rungs
+    assert set(coarse.phi_runs) == set(offsets), "only the beds run at every step"
+    for rung in rungs:
+        expected = -5.0 * (rung.time_step - 0.001)
+        assert rung.change_mean == pytest.approx(expected, abs=1e-12)
+        assert rung.change_error == pytest.approx(0.0, abs=1e-12), "the bed offsets cancel"
+        assert all(v == pytest.approx(expected, abs=1e-12) for v in rung.change.values())
+    assert coarse.order == pytest.approx(1.0, abs=1e-9)
+    assert math.isnan(middle.order) and math.isnan(finest.order)
+    assert coarse.phi_error == pytest.approx(np.std([0.0, 0.03, -0.02], ddof=1) / math.sqrt(3))
+
+
+def test_a_second_order_step_dependence_reads_order_two() -> None:
+    rows = [(0.3, seed, dt, 0.4 + 0.01 * seed + 50.0 * dt * dt)
+            for seed in (1, 2) for dt in (0.004, 0.002, 0.001, 0.0005)]
+    rungs = step_study(stepped(rows))
+    assert rungs[0].order == pytest.approx(2.0, abs=1e-6) and rungs[1].order == pytest.approx(2.0, abs=1e-6)
+
+
+def test_points_and_sensitivities_take_the_main_step_and_the_report_adds_the_step_table() -> None:
+    rows = [(t, seed, 0.002, power_law(t)) for t in (0.1, 0.2, 0.3) for seed in (PAPER_SEED, 1)]
+    rows += [(0.2, seed, 0.001, 1.5 * power_law(0.2)) for seed in (PAPER_SEED, 1)]
+    series = stepped(rows)
+    points = series_points(series, restitution=0.5, shelter_length=8.0)
+    assert [p.phi_mean for p in points] == pytest.approx([power_law(t) for t in (0.1, 0.2, 0.3)]), \
+        "the 1 ms runs are not replicates of the 2 ms ones"
+    text = series_report(series, bed_seed=PAPER_SEED)
+    assert "### φ against the time step" in text
+    change = 1.0 - 1.5
+    assert f"| 0.2 | 2 | {power_law(0.2):.4f} | 0.0000 (2) | {change * power_law(0.2):+.4f} ± 0.0000 |" in text
+    assert "| 0.2 | 1 | " in text and "(reference)" in text
+    assert "At τ* = 0.2 the 2 ms step moves φ by" in text
+    assert "step study" not in series_report(table([(0.2, 0.5, 8.0, 1, 0.2)]), bed_seed=1).lower()

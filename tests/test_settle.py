@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bedsim.bed.arrays import SUPPORT_NONE, SUPPORT_PLANE
-from bedsim.bed.settle import sample_diameters, settle_bed
+from bedsim.bed.settle import release_batch_size, sample_diameters, settle_bed
 from bedsim.config.models import GrainSpec, SettleConfig
 from bedsim.engine.bed_checks import overlapping_pairs, slab_solid_volume, unheld_grains
 
@@ -97,3 +97,28 @@ def test_settling_to_a_depth_stops_once_the_bed_is_that_deep():
     batch_layer = 60 * np.mean(np.pi / 6 * bed.diameter**3) / (0.04 * 0.04 * 0.6)
     assert 0.03 <= diagnostics["depth_m"] <= 0.03 + 2 * batch_layer + config.bed.grains.d_max
     assert diagnostics["n_unheld"] == 0
+
+
+def test_a_batch_holds_at_most_two_layers_of_grains_over_the_box():
+    # a 40 mm box holds 100 d50 = 4 mm grains a layer: the default batch of 1000 would
+    # land ten layers deep and settle at a crawl
+    narrow = SettleConfig.model_validate({"bed": {"grain_count": 2000, "length_x": 0.04, "length_y": 0.04}})
+    assert release_batch_size(narrow.bed) == 200
+    paper = SettleConfig.model_validate({"bed": {}})
+    assert release_batch_size(paper.bed) == 1000, "the paper's 200 mm box keeps its batch"
+    assert release_batch_size(SettleConfig.model_validate(SMALL).bed) == 60
+    tiny = SettleConfig.model_validate({"bed": {"grain_count": 5, "length_x": 0.024, "length_y": 0.024,
+                                                "grains": {"d_min": 0.008, "d_max": 0.008, "d50": 0.008,
+                                                           "sigma_g": 1.0}}})
+    assert release_batch_size(tiny.bed) == 18
+
+
+def test_a_narrow_box_settles_in_batches_of_two_layers():
+    config = SettleConfig.model_validate({"bed": {"grain_count": 400, "length_x": 0.04, "length_y": 0.04,
+                                                  "seed": 5}})
+    bed, diagnostics = settle_bed(config)
+    assert diagnostics["batch_size"] == 200
+    assert diagnostics["n_unheld"] == 0 and bed.diameter.size == 400
+    pairs, overlap = overlapping_pairs(bed.positions(), bed.diameter, 0.04, 0.04)
+    smaller = np.minimum(bed.diameter[pairs[:, 0]], bed.diameter[pairs[:, 1]])
+    assert np.all(overlap <= 1e-3 * smaller)

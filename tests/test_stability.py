@@ -6,6 +6,7 @@ import pytest
 from typer.testing import CliRunner
 
 from bedsim.cli import app
+from bedsim.engine.state import REST_TIME
 from bedsim.numerics import stability
 from bedsim.numerics.stability import CASES, CaseResult, run_case
 
@@ -18,6 +19,8 @@ def test_stability_case_passes(case):
     assert result.passed, result.failures
     assert result.figures["max_overlap"] <= stability.OVERLAP_LIMIT
     assert result.figures["sub_steps"] == 0.0
+    # the engine raises the rest speed to 3 g' dt only where the step exceeds 2 ms
+    assert result.figures["rest_speed_raised"] == (result.figures["time_step"] > REST_TIME)
 
 
 def test_the_check_fails_loudly(monkeypatch):

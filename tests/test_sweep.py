@@ -192,6 +192,13 @@ def test_parallel_workers_get_the_longest_runs_first(tmp_path: Path) -> None:
     assert [run.swept["bed_seed"] for run in ordered] == [1, 2] * 3, "ties keep their sweep order"
 
 
+def test_parallel_workers_get_the_runs_of_the_most_steps_first(tmp_path: Path) -> None:
+    spec = SPEC.replace("seed = [0, 3]", "time_step = [0.001, 0.0005]").replace("restitution = [0.5, 0.7]\n", "")
+    ordered = longest_first(expand(load(tmp_path, spec)))
+    assert [(run.config.run.time_step, run.swept["tau_star"]) for run in ordered] == [
+        (0.0005, 0.3), (0.0005, 0.2), (0.001, 0.3), (0.001, 0.2)]
+
+
 def test_bed_seeds_need_a_bed_spec_not_a_bed_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as refused:
         load(tmp_path, SPEC + "bed_seed = [1, 2]\n")

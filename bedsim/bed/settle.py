@@ -5,7 +5,11 @@ non-overlapping positions in a slab just above the highest grain, fall under wei
 drag, rebound (eq. 2.2/2.3) and come to rest where their supports hold them (sec. 6).
 A grain whose centre reaches the plane z = 0 is captured there (half its volume below
 the plane), which builds the irregular foundation. The next batch is released once
-three quarters of the previous one have come to rest. With ``bed.depth`` instead of a
+three quarters of the previous one have come to rest. A batch holds at most
+``bed.settling.batch_size`` grains and at most MAX_BATCH_LAYERS layers of d50 grains
+over the box (``release_batch_size``): a batch many layers deep in a narrow box lands as
+a dense pile of moving grains, each in a train of contacts every step, and settles at a
+crawl. With ``bed.depth`` instead of a
 grain count, batches are released until the bed, once at rest, is at least that deep
 (``bedsim.bed.diagnostics.bed_depth``), so it may end up to one batch deeper.
 """
@@ -32,6 +36,8 @@ RELEASE_SOLID_FRACTION = 0.08
 """Solid fraction of a freshly released batch (1): dilute, so grains fall freely."""
 STEPS_PER_CALL = 25
 """Steps run in compiled code between two looks from Python (progress, next batch)."""
+MAX_BATCH_LAYERS = 2.0
+"""Most grain layers (Lx Ly / d50^2 grains each) released in one batch (1)."""
 MAX_SETTLE_TIME_PER_BATCH = 30.0
 """Simulated seconds (s) a batch may take to come to rest before settling gives up."""
 
@@ -59,6 +65,13 @@ def expected_grain_volume(grains):
     return math.pi / 6.0 * grains.d50**3 * math.exp(4.5 * math.log(grains.sigma_g) ** 2)
 
 
+def release_batch_size(bed) -> int:
+    """Grains released in one batch for ``bed`` (a BedSpec): its settling.batch_size, at
+    most MAX_BATCH_LAYERS layers of d50 grains over the box, and at least one grain."""
+    layers = int(MAX_BATCH_LAYERS * bed.length_x * bed.length_y / bed.grains.d50**2)
+    return max(1, min(bed.settling.batch_size, layers))
+
+
 def settle_bed(
     config: SettleConfig, progress: Callable[[int, int], None] | None = None
 ) -> tuple[BedArrays, dict[str, float]]:
@@ -79,9 +92,9 @@ def settle_bed(
         target_depth = None
     else:
         target_depth = bed.depth
-        n_total = int(math.ceil(1.3 * target_depth * area * 0.66 / mean_volume)) + bed.settling.batch_size
+        n_total = int(math.ceil(1.3 * target_depth * area * 0.66 / mean_volume)) + release_batch_size(bed)
     diameters = sample_diameters(bed.grains, n_total, rng)
-    batch = min(bed.settling.batch_size, n_total)
+    batch = min(release_batch_size(bed), n_total)
     slab = max(2.0 * bed.grains.d_max, batch * mean_volume / (area * RELEASE_SOLID_FRACTION))
     expected_height = n_total * mean_volume / (area * 0.55) + 2.0 * slab + 2.0 * bed.grains.d_max
     grains = make_grains(np.zeros((n_total, 3)), diameters, bed.grains.density, lx, ly,
@@ -154,6 +167,7 @@ def settle_bed(
     )
     assert not np.any(grains.state[:n] == MOBILE)
     diagnostics = bed_diagnostics(arrays, lx, ly, d_max)
+    diagnostics["batch_size"] = batch
     diagnostics["simulated_time_s"] = steps * dt
     diagnostics["steps"] = steps
     diagnostics["wall_time_s"] = time.perf_counter() - started

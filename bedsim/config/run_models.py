@@ -191,6 +191,16 @@ class CollisionSpec(StrictModel):
             "dislodged (m s-1)"
         ),
     )
+    rest_speed: float | None = Field(
+        None,
+        gt=0.0,
+        le=1.0,
+        description=(
+            "Approach speed below which a contact is plastic and a held grain deposits; "
+            "unset: 3 g' x 2 ms (0.0308 for quartz in water), at any step. The engine "
+            "raises it to 3 g' time_step where that is larger (m s-1)"
+        ),
+    )
 
 
 class ShelterSpec(StrictModel):

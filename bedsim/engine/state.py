@@ -68,6 +68,11 @@ OVERLAP_PER_STEP = 1e-4
 """Most overlap, in smallest diameters, that the at-rest approach speed may add per step (1)."""
 APPROACH_EPSILON_FACTOR = 5e-4
 """Touching grains approaching slower than this times g' dt are taken as at rest (1)."""
+PLASTIC_SPEED_FLOOR = 0.01
+"""Least plastic and rest speed at any step (m/s): for light grains, where g' is small."""
+REST_TIME = 2.0e-3
+"""Time of free fall that sets the default rest speed, 3 g' REST_TIME (s): the default
+step, so that the rest speed of a run at 2 ms is what its step alone gives."""
 
 Grains = namedtuple(
     "Grains",
@@ -149,7 +154,8 @@ def make_physics(
     added_mass=0.5,
     gravity=9.81,
     capture_on_plane=False,
-    plastic_speed_floor=0.01,
+    plastic_speed_floor=PLASTIC_SPEED_FLOOR,
+    rest_speed=None,
     contact_gap_relative=1e-3,
     hold_tolerance=1e-7,
     max_events=1000,
@@ -159,10 +165,14 @@ def make_physics(
 ):
     """Physical and numerical parameters for the engine (SI units).
 
-    The plastic (resting-contact) speed is max(plastic_speed_floor, 3 g' dt) with
-    g' = (s - 1) g / (s + Cm): a contact approached no faster than a few steps of free
-    fall is a resting contact, not an impact (MODEL.md sec. 3); the same speed is the
-    rest speed below which a held grain deposits. A resting contact counts every
+    The plastic (resting-contact) speed is max(plastic_speed_floor, rest_speed, 3 g' dt)
+    with g' = (s - 1) g / (s + Cm): a contact approached no slower than it is an impact, a
+    slower one a resting contact (MODEL.md sec. 3); the same speed is the rest speed
+    below which a held grain deposits. rest_speed (m/s) is the model's own threshold
+    and does not move with the step (``default_rest_speed`` gives the runs' default);
+    3 g' dt, a few steps of free fall, is the least the integrator needs: a slower
+    threshold would let a resting grain bounce ever faster on its supports within a
+    step. None (settling) leaves only the step's bound. A resting contact counts every
     static grain within min(g' dt^2, contact_gap_relative * (r_a + r_b)) of touching:
     the distance a grain at rest falls in one step, so that a grain gliding in a
     pocket from one support to the next is seen touching all of them. Touching grains
@@ -181,6 +191,8 @@ def make_physics(
     inertia = s + added_mass
     g_eff = (s - 1.0) * gravity / inertia
     plastic = max(plastic_speed_floor, 3.0 * g_eff * time_step)
+    if rest_speed is not None:
+        plastic = max(plastic, rest_speed)
     epsilon = APPROACH_EPSILON_FACTOR * g_eff * time_step
     if smallest_diameter is not None:
         epsilon = min(epsilon, OVERLAP_PER_STEP * smallest_diameter / time_step)
@@ -205,6 +217,15 @@ def make_physics(
         float(inertia / s),
         features,
     )
+
+
+def default_rest_speed(grain_density, fluid_density, added_mass=0.5, gravity=9.81):
+    """The default plastic and rest speed of a run (m/s): 3 g' REST_TIME with
+    g' = (s - 1) g / (s + Cm), at least PLASTIC_SPEED_FLOOR (0.0308 m/s for quartz in
+    water); densities in kg m-3."""
+    s = grain_density / fluid_density
+    g_eff = (s - 1.0) * gravity / (s + added_mass)
+    return max(PLASTIC_SPEED_FLOOR, 3.0 * g_eff * REST_TIME)
 
 
 def make_grains(pos, diameter, grain_density, length_x, length_y, *, state=None, in_play=None,

@@ -15,8 +15,10 @@ its scene, and checks at every output interval and at the end that:
 - the streamwise momentum budget of the moving grains closes to round-off.
 
 The engine never sub-steps: the drag update is exponential and the layer update
-linearly implicit, both stable for any step, so no case needs smaller steps (the
-report says so). Halted grains (a train of more than 1000 contacts in one step) and
+linearly implicit, both stable for any step, so no case needs smaller steps. What it
+does choose is the plastic and rest speed: at a step above 2 ms it raises the config's
+to 3 g' dt, a few steps of free fall (``engine.state.make_physics``), and the report
+says so for the case. Halted grains (a train of more than 1000 contacts in one step) and
 jammed groups brought to rest are reported, not failed.
 """
 
@@ -205,6 +207,8 @@ def run_case(case: StabilityCase) -> CaseResult:
         "jammed_deposits": float(counts["jammed_deposits"]),
         "time_step": p.time_step,
         "sub_steps": 0.0,
+        "rest_speed": p.plastic_speed,
+        "rest_speed_raised": float(scene.rest_speed_raised),
     }
     return CaseResult(case.name, case.what, failures, time.perf_counter() - started, figures)
 

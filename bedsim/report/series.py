@@ -1,6 +1,10 @@
 """What a collected tau* series says: its points (replicates merged), where transport
-starts, the slope of log phi against log tau*, the ratio to each transport law, and the
-spread of phi over a swept parameter.
+starts, the slope of log phi against log tau*, the ratio to each transport law, the
+spread of phi over a swept parameter, and how phi moves with the time step.
+
+A series may hold runs at several time steps (a step study beside the figure-10 runs):
+the points and sensitivities take the runs at its main step, the step most of the
+selected runs share, and ``step_study`` compares the steps.
 
 Pure functions of the table that ``bedsim collect`` writes (an xarray Dataset along
 ``run``); no plotting and no I/O. Everything is dimensionless.
@@ -19,7 +23,8 @@ from bedsim.laws import evaluate_laws
 
 __all__ = ["SeriesPoint", "series_points", "select_runs", "transport_threshold", "log_slopes",
            "high_stress_slope", "law_ratios", "Sensitivity", "sensitivity", "PHI_FLOOR",
-           "PAPER_LAWS", "HIGH_STRESS_FROM", "PARAMETERS", "MATCH"]
+           "PAPER_LAWS", "HIGH_STRESS_FROM", "PARAMETERS", "MATCH", "main_step", "StepRung",
+           "step_study"]
 
 PHI_FLOOR = 1.0e-4
 """phi below which a run counts as no transport (1): about one 4 mm grain moving on and
@@ -77,17 +82,29 @@ def select_runs(series: xr.Dataset, **values: float | Iterable[int] | None) -> n
     return np.flatnonzero(keep)
 
 
+def main_step(series: xr.Dataset, rows: np.ndarray) -> np.ndarray:
+    """Of the rows ``rows`` of ``series``, those at its main time step: the step most of
+    them share (the smallest of equally common ones). All of them where the table has
+    no time_step column (a series collected before it had one: a single step)."""
+    if "time_step" not in series or rows.size == 0:
+        return rows
+    steps = np.round(series["time_step"].values[rows].astype(float), 12)
+    values, counts = np.unique(steps, return_counts=True)
+    return rows[np.abs(steps - values[np.argmax(counts)]) <= MATCH * values[np.argmax(counts)]]
+
+
 def series_points(series: xr.Dataset, *, restitution: float | None = None,
                   shelter_length: float | None = None,
                   bed_seeds: Iterable[int] | None = None) -> list[SeriesPoint]:
     """The points of ``series`` with the given restitution and shelter length (None:
-    any) over the given bed seeds (None: all), one per tau*, in increasing tau*.
+    any) over the given bed seeds (None: all), at the main time step of those runs
+    (``main_step``), one per tau*, in increasing tau*.
 
     Runs of one tau* over several beds are replicates: their mean and its standard
     error across beds make the point. A run whose phi is NaN (no equilibrium) is left out.
     """
-    rows = select_runs(series, restitution=restitution, shelter_length=shelter_length,
-                       bed_seed=bed_seeds)
+    rows = main_step(series, select_runs(series, restitution=restitution, shelter_length=shelter_length,
+                                         bed_seed=bed_seeds))
     tau = series["tau_star"].values[rows]
     phi = series["phi_mean"].values[rows]
     stderr = series["phi_stderr"].values[rows]
@@ -174,10 +191,11 @@ class Sensitivity:
 def sensitivity(series: xr.Dataset, parameter: str, base: dict[str, float], bed_seed: int) -> list[Sensitivity]:
     """phi against each value of ``parameter`` (a name in `PARAMETERS`) at every tau*
     where every value was run, over the bed of ``bed_seed``, the other parameters held
-    at ``base`` (e.g. {"shelter_length": 8.0} for the restitution figure)."""
+    at ``base`` (e.g. {"shelter_length": 8.0} for the restitution figure), at the main
+    time step of those runs."""
     if parameter not in PARAMETERS:
         raise ValueError(f"parameter must be one of {', '.join(PARAMETERS)}, not {parameter!r}")
-    rows = select_runs(series, bed_seed=bed_seed, **base)
+    rows = main_step(series, select_runs(series, bed_seed=bed_seed, **base))
     values = np.unique(np.round(series[parameter].values[rows].astype(float), 9))
     by_tau: dict[float, dict[float, float]] = {}
     for k in rows:
@@ -195,3 +213,84 @@ def sensitivity(series: xr.Dataset, parameter: str, base: dict[str, float], bed_
         spread = (max(ordered.values()) - min(ordered.values())) / mean if mean > 0 else math.nan
         result.append(Sensitivity(tau, ordered, spread))
     return result
+
+
+@dataclass(frozen=True)
+class StepRung:
+    """One time step of a step study at one tau*, over the beds run at every step.
+
+    tau_star (1); time_step (s); phi_runs: each bed's phi, by bed seed (1); phi_mean and
+    phi_error: their mean and its standard error across the beds (1); change: by bed,
+    phi at this step minus phi at the study's smallest step (1); change_mean and
+    change_error: their mean and its standard error across the beds (1; 0 for the
+    smallest step itself); order: the observed order from this rung and the next two,
+    log(d_k / d_k+1) / log(dt_k / dt_k+1) with d_k = phi_mean(dt_k) - phi_mean(dt_k+1)
+    (NaN for the two smallest steps);
+    wall_time_s: the mean wall time of its runs (s); reference: True for the smallest step.
+    """
+
+    tau_star: float
+    time_step: float
+    phi_runs: dict[int, float]
+    phi_mean: float
+    phi_error: float
+    change: dict[int, float]
+    change_mean: float
+    change_error: float
+    order: float
+    wall_time_s: float
+    reference: bool
+
+
+def _mean_and_error(values: Sequence[float]) -> tuple[float, float]:
+    """The mean of ``values`` and its standard error (NaN for fewer than two)."""
+    array = np.asarray(values, dtype=float)
+    error = float(np.std(array, ddof=1) / math.sqrt(array.size)) if array.size >= 2 else math.nan
+    return float(np.mean(array)), error
+
+
+def step_study(series: xr.Dataset, *, restitution: float | None = None,
+               shelter_length: float | None = None) -> list[StepRung]:
+    """How phi moves with the time step: at every tau* run at two or more steps, one
+    rung per step (largest first) over the beds run at every one of them, each bed's
+    phi set against its own run at the smallest step (paired, so that the spread
+    between beds cancels). Empty when the series has no time_step column or one step."""
+    if "time_step" not in series:
+        return []
+    rows = select_runs(series, restitution=restitution, shelter_length=shelter_length)
+    tau = np.round(series["tau_star"].values[rows].astype(float), 12)
+    steps = series["time_step"].values[rows].astype(float)
+    phi = series["phi_mean"].values[rows].astype(float)
+    seeds = series["bed_seed"].values[rows]
+    wall = series["wall_time_s"].values[rows].astype(float)
+    study: list[StepRung] = []
+    for value in np.unique(tau):
+        at = np.flatnonzero((np.abs(tau - value) <= MATCH) & np.isfinite(phi))
+        by_step: dict[float, dict[int, tuple[float, float]]] = {}
+        for k in at:
+            by_step.setdefault(round(float(steps[k]), 12), {})[int(seeds[k])] = (float(phi[k]), float(wall[k]))
+        if len(by_step) < 2:
+            continue
+        beds = sorted(set.intersection(*(set(runs) for runs in by_step.values())))
+        if not beds:
+            continue
+        finest = by_step[min(by_step)]
+        rungs = []
+        for dt in sorted(by_step, reverse=True):
+            runs = {bed: by_step[dt][bed][0] for bed in beds}
+            change = {bed: runs[bed] - finest[bed][0] for bed in beds}
+            phi_mean, phi_error = _mean_and_error(list(runs.values()))
+            change_mean, change_error = _mean_and_error(list(change.values()))
+            if dt == min(by_step):
+                change_error = 0.0
+            rungs.append([float(value), dt, runs, phi_mean, phi_error, change, change_mean, change_error,
+                          math.nan, float(np.mean([by_step[dt][bed][1] for bed in beds])), dt == min(by_step)])
+        # successive differences phi(dt_k) - phi(dt_k+1): their ratio gives the order
+        # without a converged reference (Richardson)
+        steps_down = [rung[3] for rung in rungs]
+        for k in range(len(rungs) - 2):
+            coarse, fine = steps_down[k] - steps_down[k + 1], steps_down[k + 1] - steps_down[k + 2]
+            if coarse != 0.0 and fine != 0.0:
+                rungs[k][8] = math.log(abs(coarse / fine)) / math.log(rungs[k][1] / rungs[k + 1][1])
+        study += [StepRung(*rung) for rung in rungs]
+    return study

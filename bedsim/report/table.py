@@ -1,7 +1,8 @@
 """The Markdown report of a collected tau* series (``bedsim report``): the figure-10
 table (phi, its error over replicate beds, the local log-log slope and the ratio of the
 model's phi to every registered law at each tau*), where transport starts, the
-high-stress slope, and the restitution and shelter-length sensitivities (figures 11-12).
+high-stress slope, the restitution and shelter-length sensitivities (figures 11-12),
+and the step study where the series holds runs at several time steps.
 """
 
 from __future__ import annotations
@@ -16,17 +17,20 @@ from bedsim.report.series import (
     MATCH,
     PHI_FLOOR,
     Sensitivity,
+    StepRung,
     high_stress_slope,
     law_ratios,
     log_slopes,
+    main_step,
     select_runs,
     sensitivity,
     series_points,
+    step_study,
     transport_threshold,
 )
 from bedsim.textformat import markdown_table
 
-__all__ = ["series_report"]
+__all__ = ["series_report", "step_section"]
 
 SHORT_NAMES = {
     "meyer_peter_mueller_1948": "MPM",
@@ -72,6 +76,55 @@ def _sensitivity_table(rows: list[Sensitivity], parameter: str, floor: float) ->
     return markdown_table(header, body)
 
 
+def _signed(value: float, error: float) -> str:
+    """A signed change with its error, to 2 significant digits of the error."""
+    return f"{value:+.4f} ± {error:.4f}" if math.isfinite(error) else f"{value:+.4f}"
+
+
+def _step_table(rungs: list[StepRung]) -> str:
+    """One row per tau* and step: phi over the beds, its change against the smallest
+    step (mean and by bed), the observed order and the wall time of a run."""
+    header = ["τ*", "step (ms)", "φ", "± (beds)", "φ − φ(finest step)", "by bed", "observed order",
+              "wall per run (s)"]
+    body = []
+    for rung in rungs:
+        finest = rung.reference
+        body.append([
+            f"{rung.tau_star:g}", f"{1e3 * rung.time_step:g}", f"{rung.phi_mean:.4f}",
+            f"{rung.phi_error:.4f} ({len(rung.phi_runs)})",
+            "(reference)" if finest else _signed(rung.change_mean, rung.change_error),
+            "" if finest else ", ".join(f"{v:+.4f}" for v in rung.change.values()),
+            "–" if math.isnan(rung.order) else f"{rung.order:.2f}", f"{rung.wall_time_s:.0f}",
+        ])
+    return markdown_table(header, body)
+
+
+def step_section(series: xr.Dataset, *, restitution: float | None = None,
+                 shelter_length: float | None = None) -> str | None:
+    """The step study of ``series`` as a Markdown section (``report.series.step_study``):
+    its table and, at each tau*, the main step's change against the finest set beside
+    phi's error across beds at the main step. None when no tau* was run at two steps."""
+    rungs = step_study(series, restitution=restitution, shelter_length=shelter_length)
+    if not rungs:
+        return None
+    rows = main_step(series, select_runs(series, restitution=restitution, shelter_length=shelter_length))
+    main = float(series["time_step"].values[rows[0]])
+    lines = ["### φ against the time step (each bed against its own run at the smallest step)", "",
+             "φ − φ(finest step) is paired: each bed's φ at the step minus its φ at the smallest "
+             "step, then the mean and its standard error across the beds. The observed order "
+             "comes from the differences of φ between successive steps.", "",
+             _step_table(rungs)]
+    for rung in rungs:
+        if abs(rung.time_step - main) <= MATCH * main and not rung.reference:
+            ratio = abs(rung.change_mean) / rung.phi_error if rung.phi_error > 0 else math.inf
+            lines.append(f"- At τ* = {rung.tau_star:g} the {1e3 * main:g} ms step moves φ by "
+                         f"{_signed(rung.change_mean, rung.change_error)} against the smallest step: "
+                         f"{ratio:.2f} of φ's error across beds at {1e3 * main:g} ms "
+                         f"({rung.phi_error:.4f}).")
+    lines.append("")
+    return "\n".join(lines)
+
+
 def series_report(series: xr.Dataset, *, restitution: float = 0.5, shelter_length: float = 8.0,
                   bed_seed: int, floor: float = PHI_FLOOR) -> str:
     """The Markdown report of ``series`` (the table ``bedsim collect`` writes).
@@ -102,7 +155,7 @@ def series_report(series: xr.Dataset, *, restitution: float = 0.5, shelter_lengt
     first_moving = next((p.tau_star for p in points if p.phi_mean > 0), None)
     slope, used = high_stress_slope(points, HIGH_STRESS_FROM, floor)
     seeds = sorted({seed for p in points for seed in p.phi_runs})
-    runs = select_runs(series, restitution=restitution, shelter_length=shelter_length)
+    runs = main_step(series, select_runs(series, restitution=restitution, shelter_length=shelter_length))
     wall = float(np.nansum(series["wall_time_s"].values[runs]))
     lines = [
         f"### φ against τ* (R_n = {restitution:g}, ℓ = {shelter_length:g} d; "
@@ -131,4 +184,7 @@ def series_report(series: xr.Dataset, *, restitution: float = 0.5, shelter_lengt
             held = ", ".join(f"{k} = {v:g}" for k, v in base.items())
             lines += [f"### Sensitivity to {parameter} ({held}; bed seed {bed_seed})", "",
                       _sensitivity_table(rows, parameter, floor)]
+    steps = step_section(series, restitution=restitution, shelter_length=shelter_length)
+    if steps is not None:
+        lines += ["", steps]
     return "\n".join(lines)

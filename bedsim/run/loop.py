@@ -202,6 +202,8 @@ def _summary(config, scene: Scene, sampler: Sampler, series: dict[str, list], wa
         "samples_used": stats["samples_used"],
         "initial_layer_velocity_m_s": scene.initial_layer_velocity,
         "static_bed_layer_velocity_m_s": scene.equilibrium_layer_velocity,
+        "rest_speed_m_s": scene.physics.plastic_speed,
+        "rest_speed_raised_by_step": scene.rest_speed_raised,
         "layer_velocity_m_s": equilibrium_mean("layer_velocity"),
         "n_mobile": equilibrium_mean("n_mobile"),
         "tau_drag_mobile_pa": equilibrium_mean("tau_drag_mobile"),

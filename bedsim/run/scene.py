@@ -27,7 +27,7 @@ from bedsim.engine.drag import DRAG_LAW_CODES
 from bedsim.engine.features import Features, make_features
 from bedsim.engine.flow import Flow, make_flow
 from bedsim.engine.layer import static_bed_layer_velocity
-from bedsim.engine.state import MOBILE, STATIC, Grains, Physics, make_grains, make_physics
+from bedsim.engine.state import MOBILE, STATIC, Grains, Physics, default_rest_speed, make_grains, make_physics
 from bedsim.engine.transport import prepare
 
 GRID_HEADROOM_DIAMETERS = 25.0
@@ -49,6 +49,13 @@ class Scene:
     tracked: np.ndarray  # int64 grain indices whose trajectories are recorded
     initial_layer_velocity: float  # U_s(0) (m/s)
     equilibrium_layer_velocity: float  # static-bed root (m/s), NaN when not computed
+    model_rest_speed: float  # the rest speed the config asks for, before the step's bound (m/s)
+
+    @property
+    def rest_speed_raised(self) -> bool:
+        """True when the engine raised the plastic and rest speed above the config's: to
+        3 g' dt at a step above 2 ms (or to the 0.01 m/s floor), to stay stable."""
+        return self.physics.plastic_speed > self.model_rest_speed
 
     @property
     def features(self) -> Features:
@@ -67,6 +74,15 @@ def scene_features(config, *, energy_audit: bool = False) -> Features:
         sheltering=config.shelter.length > 0.0,
         energy_audit=energy_audit,
     )
+
+
+def rest_speed(config, grain_density: float) -> float:
+    """The run's plastic and rest speed before the step's bound (m/s): ``collisions.rest_speed``,
+    or 3 g' x 2 ms (at least 0.01 m/s) for the run's grains (kg m-3) and fluid when unset."""
+    if config.collisions.rest_speed is not None:
+        return float(config.collisions.rest_speed)
+    fluid = config.fluid
+    return default_rest_speed(grain_density, fluid.density, fluid.added_mass_coefficient)
 
 
 def _released_grains(bed: BedArrays, diameters, release_height, length_x, length_y, rng):
@@ -112,6 +128,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
     d_max = float(diameter.max())
     height = float(pos[:, 2].max()) + GRID_HEADROOM_DIAMETERS * d_max
     grains = make_grains(pos, diameter, rho_s, lx, ly, state=state, supports=supports, height=height)
+    model_rest_speed = rest_speed(config, rho_s)
     physics = make_physics(
         time_step=config.run.time_step,
         restitution=config.collisions.restitution,
@@ -122,6 +139,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
         drag_law=DRAG_LAW_CODES[fluid.drag_law],
         added_mass=fluid.added_mass_coefficient,
         impact_threshold=math.inf if saltation else config.collisions.impact_threshold,
+        rest_speed=model_rest_speed,
         smallest_diameter=float(diameter.min()),
         features=features if features is not None else scene_features(config),
     )
@@ -150,4 +168,4 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
             u0 = equilibrium
     grains.layer_velocity[0] = u0
     return Scene(grains, physics, flow, scene_spec.kind, stress, tau_star, d50, rho_s, tracked,
-                 float(u0), equilibrium)
+                 float(u0), equilibrium, model_rest_speed)

@@ -34,8 +34,13 @@ __all__ = ["SeriesVariable", "SERIES_VARIABLES", "SORT_ORDER", "RUN_DIMENSION", 
 RUN_DIMENSION = "run"
 """The dimension of the collected table: one entry per run."""
 
-SORT_ORDER = ("tau_star", "restitution", "shelter_length", "seed", "bed_seed", "run_id")
-"""The rows' order: by tau_star, then restitution, shelter length, seed, bed seed (and run id)."""
+SORT_ORDER = ("tau_star", "restitution", "shelter_length", "time_step", "seed", "bed_seed", "run_id")
+"""The rows' order: by tau_star, then restitution, shelter length, time step, seed, bed seed
+(and run id)."""
+
+LATER_COLUMNS = ("time_step",)
+"""Columns a table collected by an earlier bedsim lacks; such a table is read without
+them (a series without time_step was run at one step)."""
 
 Say = Callable[[str], None]
 
@@ -78,6 +83,8 @@ SERIES_VARIABLES: tuple[SeriesVariable, ...] = (
                    lambda config, summary: config.collisions.restitution),
     SeriesVariable("shelter_length", "1", "wake cone length in grain diameters", "f8",
                    lambda config, summary: config.shelter.length),
+    SeriesVariable("time_step", "s", "integration time step", "f8",
+                   lambda config, summary: config.run.time_step),
     SeriesVariable("seed", "1", "seed of the random generator of the run", "i8",
                    lambda config, summary: config.run.seed),
     SeriesVariable("bed_seed", "1", "seed of the settled bed (-1: a bed file named by its hash)", "i8",
@@ -226,11 +233,11 @@ def read_series(paths: Iterable[Path]) -> xr.Dataset:
                 table = opened.load()
         except (OSError, ValueError, RuntimeError) as error:
             raise BedsimError(f"series {path} is not a readable netCDF file ({error})") from None
-        missing = [v.name for v in SERIES_VARIABLES if v.name not in table]
+        missing = [v.name for v in SERIES_VARIABLES if v.name not in table and v.name not in LATER_COLUMNS]
         if RUN_DIMENSION not in table.dims or missing:
             raise BedsimError(f"series {path} is not a table written by bedsim collect "
                               f"(missing: {', '.join(missing) or RUN_DIMENSION})")
-        tables.append(table[[v.name for v in SERIES_VARIABLES]])
+        tables.append(table[[v.name for v in SERIES_VARIABLES if v.name in table]])
     if not tables:
         raise BedsimError("no series file given")
     series = xr.concat(tables, dim=RUN_DIMENSION)

@@ -235,15 +235,16 @@ def _obtain_beds(pending: Sequence[SweptRun], runs_dir: Path, say: Say, progress
 
 
 def longest_first(runs: Sequence[SweptRun]) -> list[SweptRun]:
-    """``runs`` in the order to hand them to parallel workers: the highest bed shear
-    stress (the most moving grains, the longest run) first, so that no long run starts
-    last and leaves the other workers idle; ties keep their sweep order. All runs of
-    one sweep give their stress the same way (tau_star or shear_stress) over one bed
-    material, so either orders them."""
-    def stress(run: SweptRun) -> float:
+    """``runs`` in the order to hand them to parallel workers, the longest first, so that
+    no long run starts last and leaves the other workers idle: the most steps
+    (duration / time_step) first, then the highest bed shear stress (the most moving
+    grains); ties keep their sweep order. All runs of one sweep give their stress the
+    same way (tau_star or shear_stress) over one bed material, so either orders them."""
+    def cost(run: SweptRun) -> tuple[float, float]:
         flow = run.config.flow  # one sweep gives every run its stress the same way
-        return flow.shear_stress if flow.shear_stress is not None else flow.tau_star
-    return sorted(runs, key=lambda run: -stress(run))
+        stress = flow.shear_stress if flow.shear_stress is not None else flow.tau_star
+        return -round(run.config.run.duration / run.config.run.time_step), -stress
+    return sorted(runs, key=cost)
 
 
 def _number_text(value: Any) -> str:
