@@ -29,13 +29,15 @@ bench: $(STAMP)
 demo: $(STAMP)
 	$(BEDSIM) run configs/demo.toml --out runs/demo --overwrite
 
-# The paper's figures 6-12 over its 50,000-grain bed: the three sweeps (a killed one
-# resumes where it stopped), their table, the plots and the report under docs/.
+# The paper's figures 6-12 over its 50,000-grain bed and the step study: the four
+# sweeps (a killed one resumes where it stopped), their table, the plots and the report
+# under docs/.
 validate: $(STAMP)
 	$(BEDSIM) sweep configs/fig10.toml --workers $(WORKERS) > /dev/null
 	$(BEDSIM) sweep configs/fig11.toml --workers $(WORKERS) > /dev/null
 	$(BEDSIM) sweep configs/fig12.toml --workers $(WORKERS) > /dev/null
-	$(BEDSIM) collect $(SERIES)/fig10 $(SERIES)/fig11 $(SERIES)/fig12 --strict --overwrite \
+	$(BEDSIM) sweep configs/step.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) collect $(SERIES)/fig10 $(SERIES)/fig11 $(SERIES)/fig12 $(SERIES)/step --strict --overwrite \
 	    -o $(SERIES)/series.nc --csv docs/series.csv
 	$(BEDSIM) plot transport $(SERIES)/series.nc -o docs/fig10.png --overwrite
 	$(BEDSIM) plot sensitivity $(SERIES)/series.nc --by restitution -o docs/fig11.png --overwrite

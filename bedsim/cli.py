@@ -600,10 +600,17 @@ def converge(
     ] = None,
 ) -> None:
     """Error against run time: single-grain ladders (settling; saltation bouncing on the
-    plane) against a 10 us reference, the transport rate at a ladder of steps beside its
-    standard error (one run per step, or replicate beds per step from a collected series),
-    and the standard error of phi against a run's duration."""
-    from bedsim.numerics.convergence import single_grain_ladder, transport_ladder
+    plane) against a 10 us reference; with CONFIG, phi over the first 10 ms against a
+    31.25 us run, and the transport rate at a ladder of steps beside its standard error;
+    replicate beds per step from a collected series; and the standard error of phi
+    against a run's duration."""
+    from bedsim.numerics.convergence import (
+        START_HORIZON,
+        START_REFERENCE_STEP,
+        single_grain_ladder,
+        transport_ladder,
+        transport_start_ladder,
+    )
 
     out = [_ladder_table("Settling: one 4 mm grain, 0.512 s in still water; error of its height (m)",
                          single_grain_ladder("settling"), ["velocity_error_m_s"]),
@@ -621,6 +628,9 @@ def converge(
         if not ladder or min(ladder) <= 0 or max(ladder) > 0.01:
             raise BedsimError(f"--steps {steps!r}: each step must be > 0 and <= 0.01 (s)")
         bed = obtain_bed(run_config, say=_say)
+        out.append(_ladder_table(f"Transport start: {config}, phi over the first {1e3 * START_HORIZON:g} ms "
+                                 f"from the bed at rest, against a run at {1e6 * START_REFERENCE_STEP:g} us",
+                                 transport_start_ladder(run_config, bed), ["phi", "phi_reference"]))
         out.append(_ladder_table(f"Transport: {config}, phi against the finest step",
                                  transport_ladder(run_config, ladder, bed), ["phi_mean", "phi_stderr"]))
     if from_series is not None:

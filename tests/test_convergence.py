@@ -11,12 +11,14 @@ from typer.testing import CliRunner
 from bedsim.cli import app
 from bedsim.config.run_models import RunConfig
 from bedsim.numerics.convergence import (
+    START_STEPS,
     duration_ladder,
     fitted_order,
-    replicate_duration_ladder,
     observed_orders,
+    replicate_duration_ladder,
     single_grain_ladder,
     transport_ladder,
+    transport_start_ladder,
 )
 from bedsim.run.bedsource import obtain_bed
 
@@ -77,6 +79,19 @@ def test_replicates_give_the_error_of_the_mean_and_see_what_one_run_cannot():
     assert spread > 3 * rows[-1]["batch_stderr"], "one run's batch means miss the offset"
     with pytest.raises(ValueError, match="at least two"):
         replicate_duration_ladder(runs[:1])
+
+
+def test_the_coupled_run_converges_at_first_order_over_its_first_ten_milliseconds(small_bed):
+    # the whole coupled step (drag, the layer, sheltering, entrainment, collisions) from
+    # the bed at rest: entrainment is tested and the layer updated once a step, so first order
+    config = RunConfig.model_validate({"bed": {"path": str(small_bed.path)}, "flow": {"tau_star": 0.3}})
+    rungs = transport_start_ladder(config, obtain_bed(config))
+    assert [r.time_step for r in rungs] == sorted(START_STEPS, reverse=True)
+    errors = [r.error for r in rungs]
+    assert all(a > b for a, b in zip(errors, errors[1:])), errors
+    assert 0.8 < fitted_order(rungs) < 1.3
+    assert all(0.6 < order < 1.6 for order in observed_orders(rungs)[1:])
+    assert errors[0] < 0.5 * rungs[0].extra["phi_reference"]
 
 
 def test_the_transport_ladder_reports_phi_beside_its_standard_error(small_bed):

@@ -99,3 +99,29 @@ def test_config_errors_name_the_field(small_bed, tmp_path):
         load_config(path, RunConfig)
     message = str(refused.value)
     assert str(path) in message and "collisions.rest_speed" in message and "\n" not in message
+
+
+def test_the_contact_tolerances_keep_their_two_millisecond_size_at_smaller_steps(small_bed):
+    at = {dt: build_scene(_run_config(small_bed, dt), small_bed.arrays, small_bed.spec).physics
+          for dt in (2e-3, 1e-3, 5e-4, 5e-3)}
+    for dt in (1e-3, 5e-4):
+        assert at[dt].contact_gap == at[2e-3].contact_gap
+        assert at[dt].approach_epsilon == at[2e-3].approach_epsilon
+    assert at[5e-3].contact_gap == pytest.approx(6.25 * at[2e-3].contact_gap, rel=1e-12)
+    settling = physics(dt=5e-4)  # no rest time: settling keeps tolerances of its own step
+    assert settling.contact_gap == pytest.approx(at[2e-3].contact_gap / 16, rel=1e-12)
+
+
+def test_resting_grains_do_not_chatter_through_more_events_at_a_small_step(small_bed):
+    # tolerances that shrank with the step made resting grains chatter: 377 times the
+    # events per simulated second at 0.125 ms as at 2 ms on this bed, with grains halted
+    from bedsim.engine.transport import advance_transport
+
+    rate = {}
+    for dt in (2e-3, 1.25e-4):
+        built = build_scene(_run_config(small_bed, dt), small_bed.arrays, small_bed.spec)
+        advance_transport(built.grains, built.physics, built.flow, round(0.1 / dt))
+        counts = counters_dict(built.grains)
+        rate[dt] = (counts["grain_collisions"] + counts["static_collisions"] + counts["plane_collisions"]) / 0.1
+        assert counts["event_cap_hits"] == 0
+    assert rate[1.25e-4] < 10 * rate[2e-3]

@@ -156,6 +156,7 @@ def make_physics(
     capture_on_plane=False,
     plastic_speed_floor=PLASTIC_SPEED_FLOOR,
     rest_speed=None,
+    rest_time=None,
     contact_gap_relative=1e-3,
     hold_tolerance=1e-7,
     max_events=1000,
@@ -172,13 +173,19 @@ def make_physics(
     and does not move with the step (``default_rest_speed`` gives the runs' default);
     3 g' dt, a few steps of free fall, is the least the integrator needs: a slower
     threshold would let a resting grain bounce ever faster on its supports within a
-    step. None (settling) leaves only the step's bound. A resting contact counts every
-    static grain within min(g' dt^2, contact_gap_relative * (r_a + r_b)) of touching:
-    the distance a grain at rest falls in one step, so that a grain gliding in a
-    pocket from one support to the next is seen touching all of them. Touching grains
-    approaching slower than APPROACH_EPSILON_FACTOR g' dt are taken as at rest relative to each other: this
-    ends the geometric train of ever smaller plastic contacts in a pile within a few
-    dozen events, while the overlap it allows grows by at most that factor times g' dt^2 per step.
+    step. None (settling) leaves only the step's bound. With t_c = max(dt, rest_time)
+    (dt when rest_time is None), a resting contact counts every static grain within
+    min(g' t_c^2, contact_gap_relative * (r_a + r_b)) of touching: at least the distance
+    a grain at rest falls in one step, so that a grain gliding in a pocket from one
+    support to the next is seen touching all of them. Touching grains approaching
+    slower than APPROACH_EPSILON_FACTOR g' t_c are taken as at rest relative to each
+    other: this ends the geometric train of ever smaller plastic contacts in a pile
+    within a few dozen events, while the overlap it allows grows by at most that speed
+    times dt per step. rest_time (s; runs give REST_TIME) keeps both tolerances, like
+    the rest speed, the same at every step below it: were they to shrink with the step,
+    a smaller step would change the contact model, and resting grains would chatter
+    through ever more events (the first 0.08 s of a run at 0.125 ms took 369 s with
+    tolerances tied to the step, 4 s without).
     smallest_diameter (m): when given, that approach speed is also at most
     OVERLAP_PER_STEP * smallest_diameter / dt, so that for fine grains at a large step
     the overlap it allows stays a small fraction of a diameter.
@@ -193,7 +200,8 @@ def make_physics(
     plastic = max(plastic_speed_floor, 3.0 * g_eff * time_step)
     if rest_speed is not None:
         plastic = max(plastic, rest_speed)
-    epsilon = APPROACH_EPSILON_FACTOR * g_eff * time_step
+    contact_time = time_step if rest_time is None else max(time_step, rest_time)
+    epsilon = APPROACH_EPSILON_FACTOR * g_eff * contact_time
     if smallest_diameter is not None:
         epsilon = min(epsilon, OVERLAP_PER_STEP * smallest_diameter / time_step)
     return Physics(
@@ -202,7 +210,7 @@ def make_physics(
         int(collision_model),
         float(plastic),
         float(plastic),
-        float(g_eff * time_step**2),
+        float(g_eff * contact_time**2),
         float(contact_gap_relative),
         float(hold_tolerance),
         float(viscosity),

@@ -6,8 +6,17 @@ Three ladders of time steps, each against a converged reference:
   its height and velocity against a run at 10 us;
 - **saltation**: one 4 mm grain in a uniform flow of 0.8 m/s released 10 mm above the
   plane, bouncing on it (Rn = 0.5) for 0.128 s; error of its position (x, z);
+- **transport start** (given a run config): phi over the first START_HORIZON of the
+  coupled run, from the stored bed at rest, against a run at START_REFERENCE_STEP. The
+  coupled run is deterministic but chaotic: runs at two steps part within a few
+  collision times (tens of ms), so only this short horizon converges with the step,
+  and it does so at first order (entrainment is tested, and the layer updated, once a
+  step);
 - **transport** (given a run config): mean phi of the coupled run at each step, set
-  beside its batch-means standard error; the finest step is the reference.
+  beside its batch-means standard error; the finest step is the reference. Past the
+  horizon above a run at another step is in effect another replicate, so this ladder
+  measures a bias within statistical noise (replicate beds: ``bedsim converge
+  --from-series``);
 
 and the statistical side: the standard error of phi against the simulated duration
 (and so against wall time) of one run, which should fall as duration^-1/2.
@@ -22,19 +31,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Rung", "single_grain_ladder", "transport_ladder", "duration_ladder",
-           "replicate_duration_ladder", "observed_orders", "fitted_order", "DEFAULT_STEPS"]
+__all__ = ["Rung", "single_grain_ladder", "transport_start_ladder", "transport_ladder", "duration_ladder",
+           "replicate_duration_ladder", "observed_orders", "fitted_order", "DEFAULT_STEPS",
+           "START_STEPS", "START_HORIZON", "START_REFERENCE_STEP"]
 
 DEFAULT_STEPS = (0.008, 0.004, 0.002, 0.001, 0.0005)
 """Time steps of the single-grain ladders (s)."""
 REFERENCE_STEP = 1e-5
+"""Step of the single-grain references (s)."""
+START_STEPS = (0.002, 0.001, 0.0005, 0.00025, 0.000125)
+"""Time steps of the transport-start ladder (s)."""
+START_REFERENCE_STEP = 3.125e-5
+"""Step of the transport-start reference (s): four times finer than the finest rung, so
+that the error of that rung, measured against it, is not much understated."""
+START_HORIZON = 0.01
+"""Length of the transport-start ladder's run (s): a whole number of every step, and
+shorter than the time in which runs at two steps part."""
 SETTLING_TIME = 0.512
 """Length of the settling ladder's run (s): a whole number of every step of the ladder."""
 SALTATION_TIME = 0.128
 """Length of the saltation ladder's run (s), a whole number of every step: a bounce on
 the plane, before the grain settles into sliding along it (frictionless) with a plastic
 contact every step."""
-"""Step of the single-grain references (s)."""
 
 
 @dataclass(frozen=True)
@@ -108,19 +126,53 @@ def fitted_order(rungs: list[Rung]) -> float:
     return float(np.polyfit(np.log([r.time_step for r in kept]), np.log([r.error for r in kept]), 1)[0])
 
 
+def _coupled_phi(config, bed, dt: float, interval: float, intervals: int) -> tuple[np.ndarray, float]:
+    """phi (1) of each of ``intervals`` output intervals of ``interval`` (s) of ``config``
+    (a RunConfig) over ``bed`` (a StoredBed) at step ``dt``, from the bed at rest; and the
+    wall time (s) of the stepping."""
+    from bedsim.config.run_models import STANDARD_GRAVITY, RunConfig
+    from bedsim.engine.flow import A_STEPS, A_VOLUME_FLUX
+    from bedsim.engine.transport import advance_transport
+    from bedsim.run.scene import build_scene
+
+    data = config.model_dump(mode="json", exclude_none=True)
+    data["run"].update(time_step=dt, output_interval=interval, duration=interval * intervals)
+    cfg = RunConfig.model_validate(data)
+    scene = build_scene(cfg, bed.arrays, bed.spec)
+    g, p, f = scene.grains, scene.physics, scene.flow
+    per = round(interval / dt)
+    scale = math.sqrt((scene.grain_density / f.fluid_density - 1.0) * STANDARD_GRAVITY * scene.d50**3)
+    phi = np.empty(intervals)
+    started = time.perf_counter()
+    for k in range(intervals):
+        f.acc[:] = 0.0
+        advance_transport(g, p, f, per)
+        phi[k] = f.acc[A_VOLUME_FLUX] / f.acc[A_STEPS] / scale
+    return phi, time.perf_counter() - started
+
+
+def transport_start_ladder(config, bed, steps=START_STEPS, reference_step=START_REFERENCE_STEP,
+                           horizon=START_HORIZON) -> list[Rung]:
+    """phi over the first ``horizon`` (s) of ``config`` (a RunConfig) over ``bed`` (a
+    StoredBed), from the bed at rest, at each step of ``steps`` (s): its error against
+    the run at ``reference_step``, with phi and the reference as extras."""
+    reference, _ = _coupled_phi(config, bed, reference_step, horizon, 1)
+    rungs = []
+    for dt in sorted(steps, reverse=True):
+        phi, wall = _coupled_phi(config, bed, dt, horizon, 1)
+        rungs.append(Rung(dt, wall, abs(float(phi[0] - reference[0])),
+                          {"phi": float(phi[0]), "phi_reference": float(reference[0])}))
+    return rungs
+
+
 def transport_ladder(config, steps, bed) -> list[Rung]:
     """Mean phi of ``config`` (a RunConfig) over ``bed`` (a StoredBed) at each step; the
     error is against the finest step, its standard error is an extra. The output
     interval becomes the smallest multiple of the coarsest step at least the config's
     (every step must divide it), the duration a whole number of those intervals."""
-    from bedsim.config.run_models import STANDARD_GRAVITY, RunConfig
-    from bedsim.engine.flow import A_STEPS, A_VOLUME_FLUX
-    from bedsim.engine.transport import advance_transport
-    from bedsim.run.scene import build_scene
-    from bedsim.stats import summarise_transport
-
     from bedsim.config.run_models import whole_multiple
     from bedsim.errors import BedsimError
+    from bedsim.stats import summarise_transport
 
     ladder = sorted(steps, reverse=True)
     coarsest = ladder[0]
@@ -128,27 +180,11 @@ def transport_ladder(config, steps, bed) -> list[Rung]:
     if not all(whole_multiple(interval, dt) for dt in ladder):
         raise BedsimError(f"time steps {ladder}: each must divide the output interval {interval:g} s "
                           f"(a whole multiple of the coarsest step)")
-    duration = interval * max(1, round(config.run.duration / interval))
+    intervals = max(1, round(config.run.duration / interval))
     results = []
     for dt in ladder:
-        data = config.model_dump(mode="json", exclude_none=True)
-        data["run"].update(time_step=dt, output_interval=interval, duration=duration)
-        cfg = RunConfig.model_validate(data)
-        scene = build_scene(cfg, bed.arrays, bed.spec)
-        g, p, f = scene.grains, scene.physics, scene.flow
-        per = round(cfg.run.output_interval / dt)
-        n = round(cfg.run.duration / cfg.run.output_interval)
-        s = scene.grain_density / f.fluid_density
-        scale = math.sqrt((s - 1.0) * STANDARD_GRAVITY * scene.d50**3)
-        phi = np.empty(n)
-        started = time.perf_counter()
-        for k in range(n):
-            f.acc[:] = 0.0
-            advance_transport(g, p, f, per)
-            phi[k] = f.acc[A_VOLUME_FLUX] / f.acc[A_STEPS] / scale
-        wall = time.perf_counter() - started
-        times = cfg.run.output_interval * np.arange(1, n + 1)
-        stats = summarise_transport(phi, times, cfg.run.output_interval)
+        phi, wall = _coupled_phi(config, bed, dt, interval, intervals)
+        stats = summarise_transport(phi, interval * np.arange(1, intervals + 1), interval)
         results.append((dt, wall, stats))
     finest = results[-1][2]["phi_mean"]
     return [Rung(dt, wall, abs(stats["phi_mean"] - finest),

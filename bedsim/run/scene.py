@@ -27,7 +27,16 @@ from bedsim.engine.drag import DRAG_LAW_CODES
 from bedsim.engine.features import Features, make_features
 from bedsim.engine.flow import Flow, make_flow
 from bedsim.engine.layer import static_bed_layer_velocity
-from bedsim.engine.state import MOBILE, STATIC, Grains, Physics, default_rest_speed, make_grains, make_physics
+from bedsim.engine.state import (
+    MOBILE,
+    REST_TIME,
+    STATIC,
+    Grains,
+    Physics,
+    default_rest_speed,
+    make_grains,
+    make_physics,
+)
 from bedsim.engine.transport import prepare
 
 GRID_HEADROOM_DIAMETERS = 25.0
@@ -140,6 +149,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
         added_mass=fluid.added_mass_coefficient,
         impact_threshold=math.inf if saltation else config.collisions.impact_threshold,
         rest_speed=model_rest_speed,
+        rest_time=REST_TIME,
         smallest_diameter=float(diameter.min()),
         features=features if features is not None else scene_features(config),
     )
