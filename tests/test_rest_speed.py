@@ -113,8 +113,9 @@ def test_the_contact_tolerances_keep_their_two_millisecond_size_at_smaller_steps
 
 
 def test_resting_grains_do_not_chatter_through_more_events_at_a_small_step(small_bed):
-    # tolerances that shrank with the step made resting grains chatter: 377 times the
-    # events per simulated second at 0.125 ms as at 2 ms on this bed, with grains halted
+    # tolerances that shrank with the step made resting grains chatter: on this bed at
+    # tau* = 0.3, 377 times the events per simulated second at 0.125 ms as at 2 ms, with
+    # grains halted
     from bedsim.engine.transport import advance_transport
 
     rate = {}

@@ -84,7 +84,7 @@ def _signed(value: float, error: float) -> str:
 def _step_table(rungs: list[StepRung]) -> str:
     """One row per tau* and step: phi over the beds, its change against the smallest
     step (mean and by bed), the observed order and the wall time of a run."""
-    header = ["τ*", "step (ms)", "φ", "± (beds)", "φ − φ(finest step)", "by bed", "observed order",
+    header = ["τ*", "step (ms)", "φ", "± (beds)", "φ − φ(finest step)", "by bed seed", "observed order",
               "wall per run (s)"]
     body = []
     for rung in rungs:
@@ -93,7 +93,7 @@ def _step_table(rungs: list[StepRung]) -> str:
             f"{rung.tau_star:g}", f"{1e3 * rung.time_step:g}", f"{rung.phi_mean:.4f}",
             f"{rung.phi_error:.4f} ({len(rung.phi_runs)})",
             "(reference)" if finest else _signed(rung.change_mean, rung.change_error),
-            "" if finest else ", ".join(f"{v:+.4f}" for v in rung.change.values()),
+            "" if finest else ", ".join(f"{seed}: {v:+.4f}" for seed, v in rung.change.items()),
             "–" if math.isnan(rung.order) else f"{rung.order:.2f}", f"{rung.wall_time_s:.0f}",
         ])
     return markdown_table(header, body)
@@ -116,11 +116,12 @@ def step_section(series: xr.Dataset, *, restitution: float | None = None,
              _step_table(rungs)]
     for rung in rungs:
         if abs(rung.time_step - main) <= MATCH * main and not rung.reference:
-            ratio = abs(rung.change_mean) / rung.phi_error if rung.phi_error > 0 else math.inf
-            lines.append(f"- At τ* = {rung.tau_star:g} the {1e3 * main:g} ms step moves φ by "
-                         f"{_signed(rung.change_mean, rung.change_error)} against the smallest step: "
-                         f"{ratio:.2f} of φ's error across beds at {1e3 * main:g} ms "
-                         f"({rung.phi_error:.4f}).")
+            moved = (f"- At τ* = {rung.tau_star:g} the {1e3 * main:g} ms step moves φ by "
+                     f"{_signed(rung.change_mean, rung.change_error)} against the smallest step")
+            if math.isfinite(rung.phi_error) and rung.phi_error > 0:
+                moved += (f": {abs(rung.change_mean) / rung.phi_error:.2f} of φ's error across beds at "
+                          f"{1e3 * main:g} ms ({rung.phi_error:.4f})")
+            lines.append(moved + ".")
     lines.append("")
     return "\n".join(lines)
 
