@@ -196,7 +196,7 @@ def make_physics(
     """
     s = grain_density / fluid_density
     inertia = s + added_mass
-    g_eff = (s - 1.0) * gravity / inertia
+    g_eff = reduced_gravity(grain_density, fluid_density, added_mass, gravity)
     plastic = max(plastic_speed_floor, 3.0 * g_eff * time_step)
     if rest_speed is not None:
         plastic = max(plastic, rest_speed)
@@ -227,13 +227,18 @@ def make_physics(
     )
 
 
-def default_rest_speed(grain_density, fluid_density, added_mass=0.5, gravity=9.81):
-    """The default plastic and rest speed of a run (m/s): 3 g' REST_TIME with
-    g' = (s - 1) g / (s + Cm), at least PLASTIC_SPEED_FLOOR (0.0308 m/s for quartz in
-    water); densities in kg m-3."""
+def reduced_gravity(grain_density, fluid_density, added_mass=0.5, gravity=9.81):
+    """g' = (s - 1) g / (s + Cm) (m/s^2): a grain's acceleration from rest in still
+    fluid, with s = grain_density / fluid_density (kg m-3)."""
     s = grain_density / fluid_density
-    g_eff = (s - 1.0) * gravity / (s + added_mass)
-    return max(PLASTIC_SPEED_FLOOR, 3.0 * g_eff * REST_TIME)
+    return (s - 1.0) * gravity / (s + added_mass)
+
+
+def default_rest_speed(grain_density, fluid_density, added_mass=0.5, gravity=9.81):
+    """The default plastic and rest speed of a run (m/s): 3 g' REST_TIME, at least
+    PLASTIC_SPEED_FLOOR (0.0308 m/s for quartz in water); densities in kg m-3."""
+    return max(PLASTIC_SPEED_FLOOR, 3.0 * reduced_gravity(grain_density, fluid_density, added_mass, gravity)
+               * REST_TIME)
 
 
 def make_grains(pos, diameter, grain_density, length_x, length_y, *, state=None, in_play=None,

@@ -130,7 +130,7 @@ def _coupled_phi(config, bed, dt: float, interval: float, intervals: int) -> tup
     """phi (1) of each of ``intervals`` output intervals of ``interval`` (s) of ``config``
     (a RunConfig) over ``bed`` (a StoredBed) at step ``dt``, from the bed at rest; and the
     wall time (s) of the stepping."""
-    from bedsim.config.run_models import STANDARD_GRAVITY, RunConfig
+    from bedsim.config.run_models import RunConfig
     from bedsim.engine.flow import A_STEPS, A_VOLUME_FLUX
     from bedsim.engine.transport import advance_transport
     from bedsim.run.scene import build_scene
@@ -141,7 +141,7 @@ def _coupled_phi(config, bed, dt: float, interval: float, intervals: int) -> tup
     scene = build_scene(cfg, bed.arrays, bed.spec)
     g, p, f = scene.grains, scene.physics, scene.flow
     per = round(interval / dt)
-    scale = math.sqrt((scene.grain_density / f.fluid_density - 1.0) * STANDARD_GRAVITY * scene.d50**3)
+    scale = scene.phi_scale
     phi = np.empty(intervals)
     started = time.perf_counter()
     for k in range(intervals):

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import xarray as xr
@@ -82,6 +82,13 @@ def select_runs(series: xr.Dataset, **values: float | Iterable[int] | None) -> n
     return np.flatnonzero(keep)
 
 
+def _mean_and_error(values: Sequence[float]) -> tuple[float, float]:
+    """The mean of ``values`` and its standard error (NaN for fewer than two)."""
+    array = np.asarray(values, dtype=float)
+    error = float(np.std(array, ddof=1) / math.sqrt(array.size)) if array.size >= 2 else math.nan
+    return float(np.mean(array)), error
+
+
 def main_step(series: xr.Dataset, rows: np.ndarray) -> np.ndarray:
     """Of the rows ``rows`` of ``series``, those at its main time step: the step most of
     them share (the smallest of equally common ones). All of them where the table has
@@ -115,13 +122,12 @@ def series_points(series: xr.Dataset, *, restitution: float | None = None,
         if at.size == 0:
             continue
         runs = {int(seeds[k]): float(phi[k]) for k in at}
-        if at.size >= 2:
-            error = float(np.std(phi[at], ddof=1) / math.sqrt(at.size))
-            source = "beds"
-        else:
+        mean, error = _mean_and_error(phi[at])
+        source = "beds"
+        if at.size < 2:
             error = float(stderr[at[0]]) if np.isfinite(stderr[at[0]]) else 0.0
             source = "batch means"
-        points.append(SeriesPoint(float(value), float(np.mean(phi[at])), error, source, runs))
+        points.append(SeriesPoint(float(value), mean, error, source, runs))
     return points
 
 
@@ -242,13 +248,6 @@ class StepRung:
     reference: bool
 
 
-def _mean_and_error(values: Sequence[float]) -> tuple[float, float]:
-    """The mean of ``values`` and its standard error (NaN for fewer than two)."""
-    array = np.asarray(values, dtype=float)
-    error = float(np.std(array, ddof=1) / math.sqrt(array.size)) if array.size >= 2 else math.nan
-    return float(np.mean(array)), error
-
-
 def step_study(series: xr.Dataset, *, restitution: float | None = None,
                shelter_length: float | None = None) -> list[StepRung]:
     """How phi moves with the time step: at every tau* run at two or more steps, one
@@ -274,23 +273,24 @@ def step_study(series: xr.Dataset, *, restitution: float | None = None,
         beds = sorted(set.intersection(*(set(runs) for runs in by_step.values())))
         if not beds:
             continue
-        finest = by_step[min(by_step)]
+        finest_dt = min(by_step)
+        finest = by_step[finest_dt]
         rungs = []
         for dt in sorted(by_step, reverse=True):
             runs = {bed: by_step[dt][bed][0] for bed in beds}
             change = {bed: runs[bed] - finest[bed][0] for bed in beds}
             phi_mean, phi_error = _mean_and_error(list(runs.values()))
             change_mean, change_error = _mean_and_error(list(change.values()))
-            if dt == min(by_step):
-                change_error = 0.0
-            rungs.append([float(value), dt, runs, phi_mean, phi_error, change, change_mean, change_error,
-                          math.nan, float(np.mean([by_step[dt][bed][1] for bed in beds])), dt == min(by_step)])
+            rungs.append(StepRung(float(value), dt, runs, phi_mean, phi_error, change, change_mean,
+                                  0.0 if dt == finest_dt else change_error, math.nan,
+                                  float(np.mean([by_step[dt][bed][1] for bed in beds])), dt == finest_dt))
         # successive differences phi(dt_k) - phi(dt_k+1): their ratio gives the order
         # without a converged reference (Richardson)
-        steps_down = [rung[3] for rung in rungs]
         for k in range(len(rungs) - 2):
-            coarse, fine = steps_down[k] - steps_down[k + 1], steps_down[k + 1] - steps_down[k + 2]
+            coarse = rungs[k].phi_mean - rungs[k + 1].phi_mean
+            fine = rungs[k + 1].phi_mean - rungs[k + 2].phi_mean
             if coarse != 0.0 and fine != 0.0:
-                rungs[k][8] = math.log(abs(coarse / fine)) / math.log(rungs[k][1] / rungs[k + 1][1])
-        study += [StepRung(*rung) for rung in rungs]
+                order = math.log(abs(coarse / fine)) / math.log(rungs[k].time_step / rungs[k + 1].time_step)
+                rungs[k] = replace(rungs[k], order=order)
+        study += rungs
     return study

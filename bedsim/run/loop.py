@@ -22,7 +22,6 @@ import numpy as np
 
 from bedsim.atomic import write_text_atomic
 from bedsim.config.io import normalised_toml, spec_hash
-from bedsim.config.run_models import STANDARD_GRAVITY
 from bedsim.engine.flow import (
     A_DRAG_TOTAL,
     A_LAYER_THICKNESS,
@@ -75,8 +74,7 @@ class Sampler:
         g = scene.grains
         self.area = scene.flow.area
         self.dt = scene.physics.time_step
-        s = scene.grain_density / scene.flow.fluid_density
-        self.phi_scale = math.sqrt((s - 1.0) * STANDARD_GRAVITY * scene.d50**3)
+        self.phi_scale = scene.phi_scale
         self.momentum = g.momentum.copy()
         self.counters = g.counters.copy()
         self.mobile_momentum = mobile_momentum_x(g, scene.physics)

@@ -61,6 +61,12 @@ class Scene:
     model_rest_speed: float  # the rest speed the config asks for, before the step's bound (m/s)
 
     @property
+    def phi_scale(self) -> float:
+        """sqrt((s - 1) g d50^3) (m^2/s): the volume flux per unit width at phi = 1."""
+        s = self.grain_density / self.flow.fluid_density
+        return math.sqrt((s - 1.0) * STANDARD_GRAVITY * self.d50**3)
+
+    @property
     def rest_speed_raised(self) -> bool:
         """True when the engine raised the plastic and rest speed above the config's: to
         3 g' dt at a step above 2 ms (or to the 0.01 m/s floor), to stay stable."""
