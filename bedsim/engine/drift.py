@@ -42,6 +42,7 @@ from bedsim.engine.state import (
     C_PLASTIC_CONTACTS,
     C_STALE_EVENTS,
     C_STATIC_COLLISIONS,
+    C_STEPS,
     EVENT_CELL,
     EVENT_NONE,
     EVENT_PLANE,
@@ -368,9 +369,16 @@ def hit_obstacle(g, p, i, nx, ny, nz, now):
 
 
 @kernel
+def over_event_cap(g, p, i):
+    """Whether grain ``i`` has had more than p.max_events events in this rule window
+    of p.window_steps steps (about REST_TIME, so the same in time at every step)."""
+    return g.events_in_step[i] + g.events_before[i] > p.max_events
+
+
+@kernel
 def halt(g, p, i):
     """Stop grain ``i``: it is caught in a train of more than p.max_events contacts in
-    this step (counted in C_EVENT_CAP; the stability check reports it)."""
+    this rule window (counted in C_EVENT_CAP; the stability check reports it)."""
     g.momentum[M_COLLISION_LOSS] += p.momentum_scale * g.mass[i] * g.vel[i, 0]
     g.vel[i, 0] = 0.0
     g.vel[i, 1] = 0.0
@@ -521,12 +529,12 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
 
 
 MAX_CLUSTER = 512
-STUCK_STEPS = 500
-"""Consecutive steps in which every grain of a slow group is stuck (halted, or moved
-less than STUCK_MOTION of its diameter) after which the group comes to rest where it
-is (1)."""
+STUCK_WINDOWS = 500
+"""Consecutive rule windows (p.window_steps steps, about REST_TIME: 1 s in all) in
+which every grain of a slow group is stuck (halted, or moved less than STUCK_MOTION of
+its diameter) after which the group comes to rest where it is (1)."""
 STUCK_MOTION = 1e-4
-"""Displacement in one step, in diameters, below which a moving grain is stuck (1)."""
+"""Displacement in one rule window, in diameters, below which a moving grain is stuck (1)."""
 
 
 @kernel
@@ -542,7 +550,7 @@ def deposit_slow_clusters(g, p, members):
     come to rest together. The lowest remaining member always rests on static grains
     or the plane (a grain cannot be held by grains above it alone), so the group stands
     on the bed. A group whose every grain has been stuck (halted, or all but still) for
-    STUCK_STEPS steps running is jammed: the event-driven contacts cannot move it (frictionless grains wedged so
+    STUCK_WINDOWS rule windows running is jammed: the event-driven contacts cannot move it (frictionless grains wedged so
     that each contact drives the next), so it comes to rest where it is, each member
     on its best-fitting contacts, held or not (counted in C_JAMMED_DEPOSITS; the bed's
     n_unheld diagnostic reports such grains). members: bool (n,) scratch, all False on
@@ -594,7 +602,7 @@ def deposit_slow_clusters(g, p, members):
             g.events_in_step[cluster[q]] = -1
         jammed = True
         for q in range(size):
-            if g.stuck[cluster[q]] < STUCK_STEPS:
+            if g.stuck[cluster[q]] < STUCK_WINDOWS:
                 jammed = False
         changed = not jammed
         while changed:
@@ -638,17 +646,26 @@ def drift(g, p, duration):
     """Move every mobile grain through ``duration`` seconds, handling events in time order.
 
     On entry every mobile grain is at t_local = 0; on exit at t_local = 0 again with
-    positions advanced by ``duration``. Deposited grains leave the mobile list.
+    positions advanced by ``duration``. Deposited grains leave the mobile list. The
+    step count g.counters[C_STEPS] places the drift in its rule window: the events of a
+    window's steps add up for the halt, and at the window's end every moving grain's
+    motion over the window updates its stuck count for the jam rule.
     """
     n_mob = g.n_mobile[0]
+    window_steps = p.window_steps
+    position = g.counters[C_STEPS] % window_steps
+    window_end = position == window_steps - 1
     queue_clear(g.heap, g.heap_where, g.heap_size)
+    if position == 0 and window_steps > 1:
+        g.events_before[:] = 0
     for k in range(n_mob):
         i = g.mobile[k]
         g.t_local[i] = 0.0
         g.events_in_step[i] = 0
-        g.drift_start[i, 0] = g.pos[i, 0]
-        g.drift_start[i, 1] = g.pos[i, 1]
-        g.drift_start[i, 2] = g.pos[i, 2]
+        if position == 0:
+            g.drift_start[i, 0] = g.pos[i, 0]
+            g.drift_start[i, 1] = g.pos[i, 1]
+            g.drift_start[i, 2] = g.pos[i, 2]
         predict(g, p, i, 0.0)
         queue_set(g.heap, g.heap_where, g.heap_size, g.ev_time, i)
     while True:
@@ -696,7 +713,7 @@ def drift(g, p, duration):
                 g.count[j] += 1
                 g.events_in_step[j] += 1
                 g.counters[C_GRAIN_COLLISIONS] += 1
-                if g.events_in_step[j] > p.max_events:
+                if over_event_cap(g, p, j):
                     halt(g, p, j)
                 predict(g, p, j, t)
                 queue_set(g.heap, g.heap_where, g.heap_size, g.ev_time, j)
@@ -725,7 +742,7 @@ def drift(g, p, duration):
             cross_cell(g, i)
         if deposited:
             continue
-        if g.events_in_step[i] > p.max_events:
+        if over_event_cap(g, p, i):
             halt(g, p, i)
         predict(g, p, i, t)
         queue_set(g.heap, g.heap_where, g.heap_size, g.ev_time, i)
@@ -736,11 +753,14 @@ def drift(g, p, duration):
         if g.state[i] == MOBILE:
             advance_grain(g, i, duration)
             g.t_local[i] = 0.0
-            dx = minimum_image(g.pos[i, 0] - g.drift_start[i, 0], g.geometry[3])
-            dy = minimum_image(g.pos[i, 1] - g.drift_start[i, 1], g.geometry[4])
-            dz = g.pos[i, 2] - g.drift_start[i, 2]
-            still = dx * dx + dy * dy + dz * dz < (STUCK_MOTION * g.diameter[i]) ** 2
-            g.stuck[i] = g.stuck[i] + 1 if (still or g.events_in_step[i] > p.max_events) else 0
+            if window_end:
+                dx = minimum_image(g.pos[i, 0] - g.drift_start[i, 0], g.geometry[3])
+                dy = minimum_image(g.pos[i, 1] - g.drift_start[i, 1], g.geometry[4])
+                dz = g.pos[i, 2] - g.drift_start[i, 2]
+                still = dx * dx + dy * dy + dz * dz < (STUCK_MOTION * g.diameter[i]) ** 2
+                g.stuck[i] = g.stuck[i] + 1 if (still or over_event_cap(g, p, i)) else 0
+            else:
+                g.events_before[i] += g.events_in_step[i]
             g.mobile[kept] = i
             kept += 1
     g.n_mobile[0] = kept

@@ -92,6 +92,7 @@ Grains = namedtuple(
         "ev_partner_count",  # int64 (n,) partner's count when the event was predicted
         "ev_axis",  # int64 (n,) for a cell crossing: 2*axis + (1 if upward)
         "events_in_step",  # int64 (n,) events handled for the grain this step
+        "events_before",  # int64 (n,) events handled for it in the earlier steps of this rule window
         "heap",  # int64 (n,) event queue
         "heap_where",  # int64 (n,)
         "heap_size",  # int64 (1,)
@@ -111,8 +112,8 @@ Grains = namedtuple(
         "changed",  # int64 (n,) grains that deposited or were entrained since the last look
         "n_changed",  # int64 (1,)
         "changed_flags",  # bool (n,) True for the grains listed in ``changed``
-        "stuck",  # int64 (n,) consecutive steps in which the grain was halted or all but still
-        "drift_start",  # float64 (n, 3) position at the start of the drift (m)
+        "stuck",  # int64 (n,) consecutive rule windows in which the grain was halted or all but still
+        "drift_start",  # float64 (n, 3) position at the start of the rule window (m)
     ],
 )
 
@@ -133,7 +134,8 @@ Physics = namedtuple(
         "buoyancy",  # float64 (3,) (s - 1) g / (s + Cm) (m/s^2)
         "drag_law",  # DRAG_* code
         "capture_on_plane",  # settling: a grain reaching z = 0 stays there
-        "max_events",  # events per grain per step before the grain is halted for the step
+        "max_events",  # events per grain per rule window before the grain is halted for the window
+        "window_steps",  # steps in a rule window (the halt and the jam rule), about rest_time (1)
         "approach_epsilon",  # approach speed of touching grains taken as zero (m/s)
         "impact_threshold",  # speed above which a struck surface grain is dislodged; inf: never (m/s)
         "momentum_scale",  # (s + Cm) / s: momentum with added mass per unit grain momentum (1)
@@ -185,7 +187,13 @@ def make_physics(
     the rest speed, the same at every step below it: were they to shrink with the step,
     a smaller step would change the contact model, and resting grains would chatter
     through ever more events (the first 0.08 s of a run at 0.125 ms took 369 s with
-    tolerances tied to the step, 4 s without).
+    tolerances tied to the step, 4 s without). For the same reason the engine's two
+    guards count in rule windows of ``window_steps`` steps, the whole number of steps
+    nearest rest_time (one step at and above it, and whenever rest_time is None): a
+    grain with more than max_events events in one window is halted (``drift.halt``),
+    and the jam rule (``drift.deposit_slow_clusters``) looks at the grains' motion over
+    whole windows. With one window per step they would halt and jam grains four times
+    as readily at 0.5 ms as at 2 ms.
     smallest_diameter (m): when given, that approach speed is also at most
     OVERLAP_PER_STEP * smallest_diameter / dt, so that for fine grains at a large step
     the overlap it allows stays a small fraction of a diameter.
@@ -201,6 +209,7 @@ def make_physics(
     if rest_speed is not None:
         plastic = max(plastic, rest_speed)
     contact_time = time_step if rest_time is None else max(time_step, rest_time)
+    window_steps = 1 if rest_time is None else max(1, round(rest_time / time_step))
     epsilon = APPROACH_EPSILON_FACTOR * g_eff * contact_time
     if smallest_diameter is not None:
         epsilon = min(epsilon, OVERLAP_PER_STEP * smallest_diameter / time_step)
@@ -220,6 +229,7 @@ def make_physics(
         int(drag_law),
         bool(capture_on_plane),
         int(max_events),
+        int(window_steps),
         float(max(epsilon, 1e-12)),
         float(impact_threshold),
         float(inertia / s),
@@ -283,6 +293,7 @@ def make_grains(pos, diameter, grain_density, length_x, length_y, *, state=None,
         np.zeros(n, dtype=np.int64),
         np.full(n, np.inf),
         np.full(n, EVENT_NONE, dtype=np.int64),
+        np.zeros(n, dtype=np.int64),
         np.zeros(n, dtype=np.int64),
         np.zeros(n, dtype=np.int64),
         np.zeros(n, dtype=np.int64),
