@@ -37,7 +37,9 @@ validate: $(STAMP)
 	$(BEDSIM) sweep configs/fig11.toml --workers $(WORKERS) > /dev/null
 	$(BEDSIM) sweep configs/fig12.toml --workers $(WORKERS) > /dev/null
 	$(BEDSIM) sweep configs/step.toml --workers $(WORKERS) > /dev/null
-	$(BEDSIM) collect $(SERIES)/fig10 $(SERIES)/fig11 $(SERIES)/fig12 $(SERIES)/step --strict --overwrite \
+	$(BEDSIM) sweep configs/step_beds.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) collect $(SERIES)/fig10 $(SERIES)/fig11 $(SERIES)/fig12 $(SERIES)/step $(SERIES)/step_beds \
+	    --strict --overwrite \
 	    -o $(SERIES)/series.nc --csv docs/series.csv
 	$(BEDSIM) plot transport $(SERIES)/series.nc -o docs/fig10.png --overwrite
 	$(BEDSIM) plot sensitivity $(SERIES)/series.nc --by restitution -o docs/fig11.png --overwrite

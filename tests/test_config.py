@@ -239,3 +239,15 @@ def test_error_paths_through_a_discriminated_union_name_the_intended_form() -> N
         assert str(caught.value).startswith(f"run.toml: {expected}"), str(caught.value)
     assert validate_config({"bed": {"path": "b.nc"}}, RunLike).bed == StoredBed(path="b.nc")
     assert bed_spec_hash(RunLike()) == bed_spec_hash(SettleConfig())
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "configs").glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_config_is_valid(path: Path) -> None:
+    from bedsim.config.io import load_run_or_settle_config
+    from bedsim.config.sweep_models import SweepConfig
+    from bedsim.sweep.expand import expand
+
+    if "sweep" in tomllib.loads(path.read_text()):
+        assert expand(load_config(path, SweepConfig)), f"{path.name} sweeps no run"
+    else:
+        load_run_or_settle_config(path)

@@ -146,6 +146,21 @@ def test_the_step_study_pairs_each_bed_with_its_own_finest_run_and_reads_the_ord
     assert coarse.phi_error == pytest.approx(np.std([0.0, 0.03, -0.02], ddof=1) / math.sqrt(3))
 
 
+def test_a_step_run_over_more_beds_pairs_every_bed_it_shares_with_the_finest_step() -> None:
+    # beds 3 and 4 run only at 4 ms and 1 ms: they count in the 4 ms rung, not the 2 ms one
+    offsets = {PAPER_SEED: 0.0, 1: 0.03, 2: -0.02, 3: 0.05, 4: -0.04}
+    rows = [(0.15, seed, dt, first_order(dt, off)) for seed, off in offsets.items() for dt in (0.004, 0.001)]
+    rows += [(0.15, seed, 0.002, first_order(0.002, offsets[seed])) for seed in (PAPER_SEED, 1, 2)]
+    coarse, middle, finest = step_study(stepped(rows))
+    assert set(coarse.phi_runs) == set(offsets) and set(finest.phi_runs) == set(offsets)
+    assert set(middle.phi_runs) == {PAPER_SEED, 1, 2}
+    assert coarse.change_mean == pytest.approx(-0.015, abs=1e-12) and coarse.change_error == pytest.approx(0.0)
+    assert coarse.order == pytest.approx(1.0, abs=1e-9), "the order comes from paired changes"
+    values = [first_order(0.004, off) for off in offsets.values()]
+    assert coarse.phi_spread == pytest.approx(np.std(values, ddof=1))
+    assert coarse.phi_error == pytest.approx(np.std(values, ddof=1) / math.sqrt(5))
+
+
 def test_a_second_order_step_dependence_reads_order_two() -> None:
     rows = [(0.3, seed, dt, 0.4 + 0.01 * seed + 50.0 * dt * dt)
             for seed in (1, 2) for dt in (0.004, 0.002, 0.001, 0.0005)]

@@ -223,15 +223,17 @@ def sensitivity(series: xr.Dataset, parameter: str, base: dict[str, float], bed_
 
 @dataclass(frozen=True)
 class StepRung:
-    """One time step of a step study at one tau*, over the beds run at every step.
+    """One time step of a step study at one tau*, over the beds run both at this step
+    and at the study's smallest step (every bed run at the smallest, for that one).
 
     tau_star (1); time_step (s); phi_runs: each bed's phi, by bed seed (1); phi_mean and
-    phi_error: their mean and its standard error across the beds (1); change: by bed,
+    phi_error: their mean and its standard error across the beds (1); phi_spread: their
+    standard deviation, the statistical error of one run's phi (1); change: by bed,
     phi at this step minus phi at the study's smallest step (1); change_mean and
     change_error: their mean and its standard error across the beds (1; 0 for the
     smallest step itself); order: the observed order from this rung and the next two,
-    log(d_k / d_k+1) / log(dt_k / dt_k+1) with d_k = phi_mean(dt_k) - phi_mean(dt_k+1)
-    (NaN for the two smallest steps);
+    log(d_k / d_k+1) / log(dt_k / dt_k+1) with d_k = change_mean(dt_k) -
+    change_mean(dt_k+1), each change paired (NaN for the two smallest steps);
     wall_time_s: the mean wall time of its runs (s); reference: True for the smallest step.
     """
 
@@ -240,6 +242,7 @@ class StepRung:
     phi_runs: dict[int, float]
     phi_mean: float
     phi_error: float
+    phi_spread: float
     change: dict[int, float]
     change_mean: float
     change_error: float
@@ -251,9 +254,10 @@ class StepRung:
 def step_study(series: xr.Dataset, *, restitution: float | None = None,
                shelter_length: float | None = None) -> list[StepRung]:
     """How phi moves with the time step: at every tau* run at two or more steps, one
-    rung per step (largest first) over the beds run at every one of them, each bed's
-    phi set against its own run at the smallest step (paired, so that the spread
-    between beds cancels). Empty when the series has no time_step column or one step."""
+    rung per step (largest first), each bed's phi set against its own run at the
+    smallest step (paired, so that the spread between beds cancels). A rung takes every
+    bed run at its step and at the smallest one, so a step run over more beds than the
+    others keeps them all. Empty when the series has no time_step column or one step."""
     if "time_step" not in series:
         return []
     rows = select_runs(series, restitution=restitution, shelter_length=shelter_length)
@@ -270,25 +274,28 @@ def step_study(series: xr.Dataset, *, restitution: float | None = None,
             by_step.setdefault(round(float(steps[k]), 12), {})[int(seeds[k])] = (float(phi[k]), float(wall[k]))
         if len(by_step) < 2:
             continue
-        beds = sorted(set.intersection(*(set(runs) for runs in by_step.values())))
-        if not beds:
-            continue
         finest_dt = min(by_step)
         finest = by_step[finest_dt]
         rungs = []
         for dt in sorted(by_step, reverse=True):
+            beds = sorted(set(by_step[dt]) & set(finest))
+            if not beds:
+                continue
             runs = {bed: by_step[dt][bed][0] for bed in beds}
             change = {bed: runs[bed] - finest[bed][0] for bed in beds}
             phi_mean, phi_error = _mean_and_error(list(runs.values()))
             change_mean, change_error = _mean_and_error(list(change.values()))
-            rungs.append(StepRung(float(value), dt, runs, phi_mean, phi_error, change, change_mean,
+            spread = phi_error * math.sqrt(len(beds))
+            rungs.append(StepRung(float(value), dt, runs, phi_mean, phi_error, spread, change, change_mean,
                                   0.0 if dt == finest_dt else change_error, math.nan,
                                   float(np.mean([by_step[dt][bed][1] for bed in beds])), dt == finest_dt))
-        # successive differences phi(dt_k) - phi(dt_k+1): their ratio gives the order
+        if len(rungs) < 2:
+            continue
+        # successive differences of the paired changes: their ratio gives the order
         # without a converged reference (Richardson)
         for k in range(len(rungs) - 2):
-            coarse = rungs[k].phi_mean - rungs[k + 1].phi_mean
-            fine = rungs[k + 1].phi_mean - rungs[k + 2].phi_mean
+            coarse = rungs[k].change_mean - rungs[k + 1].change_mean
+            fine = rungs[k + 1].change_mean - rungs[k + 2].change_mean
             if coarse != 0.0 and fine != 0.0:
                 order = math.log(abs(coarse / fine)) / math.log(rungs[k].time_step / rungs[k + 1].time_step)
                 rungs[k] = replace(rungs[k], order=order)

@@ -103,7 +103,8 @@ def step_section(series: xr.Dataset, *, restitution: float | None = None,
                  shelter_length: float | None = None) -> str | None:
     """The step study of ``series`` as a Markdown section (``report.series.step_study``):
     its table and, at each tau*, the main step's change against the finest set beside
-    phi's error across beds at the main step. None when no tau* was run at two steps."""
+    the error of phi's mean across beds and one run's statistical error (the spread
+    of phi between beds) at the main step. None when no tau* was run at two steps."""
     rungs = step_study(series, restitution=restitution, shelter_length=shelter_length)
     if not rungs:
         return None
@@ -119,8 +120,10 @@ def step_section(series: xr.Dataset, *, restitution: float | None = None,
             moved = (f"- At τ* = {rung.tau_star:g} the {1e3 * main:g} ms step moves φ by "
                      f"{_signed(rung.change_mean, rung.change_error)} against the smallest step")
             if math.isfinite(rung.phi_error) and rung.phi_error > 0:
-                moved += (f": {abs(rung.change_mean) / rung.phi_error:.2f} of φ's error across beds at "
-                          f"{1e3 * main:g} ms ({rung.phi_error:.4f})")
+                moved += (f": {abs(rung.change_mean) / rung.phi_error:.2f} of the error of φ's mean over "
+                          f"its {len(rung.phi_runs)} beds at {1e3 * main:g} ms ({rung.phi_error:.4f}), "
+                          f"{abs(rung.change_mean) / rung.phi_spread:.2f} of one run's statistical error "
+                          f"(the spread of φ between beds, {rung.phi_spread:.4f})")
             lines.append(moved + ".")
     lines.append("")
     return "\n".join(lines)
