@@ -40,6 +40,13 @@ MAX_BATCH_LAYERS = 2.0
 """Most grain layers (Lx Ly / d50^2 grains each) released in one batch (1)."""
 MAX_SETTLE_TIME_PER_BATCH = 30.0
 """Simulated seconds (s) a batch may take to come to rest before settling gives up."""
+PARTIAL_JAMS_AFTER = 15.0
+"""Simulated seconds (s) after which a batch still moving brings its wedged grains to
+rest even beside a creeping neighbour (``make_physics(partial_jams=True)``). A batch
+of the paper's bed comes to rest in about 0.3 s; one that has not after fifty times
+that holds a group of grains wedged so that each one's contacts drive the next, with
+one member creeping over the others, which the jam rule for whole groups never ends
+(seed 4 of the paper's bed stalled so before)."""
 
 
 def sample_diameters(grains, count, rng):
@@ -116,6 +123,8 @@ def settle_bed(
     steps = 0
     batch_steps = 0
     max_batch_steps = int(MAX_SETTLE_TIME_PER_BATCH / dt)
+    partial_after_steps = int(PARTIAL_JAMS_AFTER / dt)
+    stalled_physics = physics._replace(partial_jams=True)
     d_max = bed.grains.d_max
     while True:
         n_mobile = int(grains.n_mobile[0])
@@ -125,6 +134,7 @@ def settle_bed(
             depth, _, _ = bed_depth(grains.pos[settled, 2], grains.diameter[settled], area, d_max)
             if depth >= target_depth:
                 more = False
+        stalling = batch_steps > partial_after_steps
         if more and n_mobile <= batch // 4:
             in_play = grains.in_play
             top = float(grains.pos[in_play, 2].max()) if released else 0.0
@@ -142,7 +152,7 @@ def settle_bed(
         if n_mobile == 0 and not more:
             break
         stop_below = batch // 4 + 1 if more else 1
-        taken = int(advance(grains, physics, STEPS_PER_CALL, stop_below))
+        taken = int(advance(grains, stalled_physics if stalling else physics, STEPS_PER_CALL, stop_below))
         steps += taken
         batch_steps += taken
         if batch_steps > max_batch_steps:

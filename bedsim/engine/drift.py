@@ -538,6 +538,39 @@ STUCK_MOTION = 1e-4
 
 
 @kernel
+def deposit_stuck_members(g, p, cluster, size, members):
+    """Bring to rest where they are the members of a slow group (``cluster[:size]``,
+    flagged in ``members``) stuck for STUCK_WINDOWS windows running, each on its
+    best-fitting static contacts, held or not (counted as jammed deposits); the others
+    stay flagged, to be held, now, by them. For a group in which a member creeps (moves
+    more than STUCK_MOTION a window) while the rest are wedged, which the jam rule for
+    whole groups never brings to rest. A stuck member rests on static grains, the
+    plane and the other stuck members only. Returns the number of grains deposited."""
+    normals = np.empty((MAX_CONTACTS, 3))
+    owners = np.empty(MAX_CONTACTS, dtype=np.int64)
+    chosen = np.empty(3, dtype=np.int64)
+    force = np.empty(3)
+    for q in range(size):
+        i = cluster[q]
+        members[i] = g.stuck[i] >= STUCK_WINDOWS
+    deposited = 0
+    for q in range(size):
+        i = cluster[q]
+        if members[i]:
+            m = touching_contacts(g, p, i, members, normals, owners)
+            hold_force(g, p, i, force)
+            is_held(normals, m, force, p.hold_tolerance, chosen)
+            deposit(g, p, i, owners, chosen)
+            g.counters[C_DEPOSITIONS] += 1
+            g.counters[C_JAMMED_DEPOSITS] += 1
+            deposited += 1
+    for q in range(size):
+        i = cluster[q]
+        members[i] = g.state[i] == MOBILE
+    return deposited
+
+
+@kernel
 def deposit_slow_clusters(g, p, members):
     """Deposit jammed groups of slow grains that hold one another (MODEL.md sec. 6).
 
@@ -604,6 +637,8 @@ def deposit_slow_clusters(g, p, members):
         for q in range(size):
             if g.stuck[cluster[q]] < STUCK_WINDOWS:
                 jammed = False
+        if not jammed and p.partial_jams:
+            deposited += deposit_stuck_members(g, p, cluster, size, members)
         changed = not jammed
         while changed:
             changed = False

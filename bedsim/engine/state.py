@@ -134,6 +134,7 @@ Physics = namedtuple(
         "buoyancy",  # float64 (3,) (s - 1) g / (s + Cm) (m/s^2)
         "drag_law",  # DRAG_* code
         "capture_on_plane",  # settling: a grain reaching z = 0 stays there
+        "partial_jams",  # a slow group's members stuck for STUCK_WINDOWS windows rest on their own
         "max_events",  # events per grain per rule window before the grain is halted for the window
         "window_steps",  # steps in a rule window (the halt and the jam rule), about rest_time (1)
         "approach_epsilon",  # approach speed of touching grains taken as zero (m/s)
@@ -156,6 +157,7 @@ def make_physics(
     added_mass=0.5,
     gravity=9.81,
     capture_on_plane=False,
+    partial_jams=False,
     plastic_speed_floor=PLASTIC_SPEED_FLOOR,
     rest_speed=None,
     rest_time=None,
@@ -197,6 +199,9 @@ def make_physics(
     smallest_diameter (m): when given, that approach speed is also at most
     OVERLAP_PER_STEP * smallest_diameter / dt, so that for fine grains at a large step
     the overlap it allows stays a small fraction of a diameter.
+    partial_jams: the jam rule brings to rest the stuck members of a slow group even
+    while another member still creeps (``drift.deposit_slow_clusters``); settling
+    turns it on for a batch that will not come to rest.
     impact_threshold (m/s): a static surface grain struck hard enough to leave its pocket
     faster than this is dislodged (entrainment by impact, MODEL.md sec. 6); inf never.
     features: the optional processes compiled into the step (``engine.features``;
@@ -228,6 +233,7 @@ def make_physics(
         np.array([0.0, 0.0, -g_eff]),
         int(drag_law),
         bool(capture_on_plane),
+        bool(partial_jams),
         int(max_events),
         int(window_steps),
         float(max(epsilon, 1e-12)),
