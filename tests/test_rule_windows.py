@@ -1,6 +1,6 @@
-"""The engine's two guards, the halt after too many events and the jam rule, count in
-rule windows of about REST_TIME (2 ms), so that they act the same in time at every step
-and a smaller step does not halt or jam grains sooner."""
+"""The jam rule counts in rule windows of about REST_TIME (2 ms), so that it acts the
+same in time at every step and a smaller step does not jam grains sooner; the halt
+after too many events stays a bound on one step's work."""
 
 import pytest
 
@@ -52,17 +52,26 @@ def test_a_stuck_grain_is_jammed_after_the_same_time_at_every_step(dt):
     assert steps * dt == pytest.approx(JAM_TIME, abs=1e-9)
 
 
-@pytest.mark.parametrize(("dt", "halted"), [(2e-3, False), (5e-4, True)])
-def test_events_add_up_over_the_window_before_a_grain_is_halted(dt, halted):
-    # one contact a step: one a window at 2 ms, four at 0.5 ms; a cap of three events
-    # a window halts the grain only at 0.5 ms (the old cap per step never did)
+@pytest.mark.parametrize("dt", [2e-3, 5e-4, 1.25e-4])
+def test_a_resting_contact_each_step_is_never_halted_at_any_step(dt):
+    # a grain on the plane has a contact every step, so its events in 2 ms grow as
+    # 1/dt (16 at 0.125 ms); the cap counts per step, and a cap of 3 never halts it
     g = _grain_sliding_on_the_plane()
     p = physics(dt=dt, rest_time=REST_TIME, max_events=3)
-    for _ in range(round(0.1 / dt)):
+    for _ in range(round(0.05 / dt)):
         step(g, p)
     counts = counters_dict(g)
-    assert counts["plane_collisions"] >= round(0.1 / dt)
-    if halted:
-        assert counts["event_cap_hits"] >= round(0.1 / REST_TIME)
-    else:
-        assert counts["event_cap_hits"] == 0
+    assert counts["plane_collisions"] >= round(0.05 / dt)
+    assert counts["event_cap_hits"] == 0
+
+
+@pytest.mark.parametrize("dt", [2e-3, 5e-4])
+def test_a_halted_grain_is_stuck_for_one_count_a_window_not_a_step(dt):
+    # halted at its every contact (max_events = 0), the grain's stuck count grows by one
+    # a window (2 ms) at every step
+    g = _grain_sliding_on_the_plane()
+    p = physics(dt=dt, rest_time=REST_TIME, max_events=0)
+    windows = 50
+    for _ in range(windows * p.window_steps):
+        step(g, p)
+    assert g.stuck[0] == windows

@@ -369,16 +369,9 @@ def hit_obstacle(g, p, i, nx, ny, nz, now):
 
 
 @kernel
-def over_event_cap(g, p, i):
-    """Whether grain ``i`` has had more than p.max_events events in this rule window
-    of p.window_steps steps (about REST_TIME, so the same in time at every step)."""
-    return g.events_in_step[i] + g.events_before[i] > p.max_events
-
-
-@kernel
 def halt(g, p, i):
     """Stop grain ``i``: it is caught in a train of more than p.max_events contacts in
-    this rule window (counted in C_EVENT_CAP; the stability check reports it)."""
+    this step (counted in C_EVENT_CAP; the stability check reports it)."""
     g.momentum[M_COLLISION_LOSS] += p.momentum_scale * g.mass[i] * g.vel[i, 0]
     g.vel[i, 0] = 0.0
     g.vel[i, 1] = 0.0
@@ -682,9 +675,10 @@ def drift(g, p, duration):
 
     On entry every mobile grain is at t_local = 0; on exit at t_local = 0 again with
     positions advanced by ``duration``. Deposited grains leave the mobile list. The
-    step count g.counters[C_STEPS] places the drift in its rule window: the events of a
-    window's steps add up for the halt, and at the window's end every moving grain's
-    motion over the window updates its stuck count for the jam rule.
+    step count g.counters[C_STEPS] places the drift in its rule window (p.window_steps
+    steps, about REST_TIME): at the window's end every moving grain's motion over the
+    window, and whether it was halted in any of its steps, update its stuck count for
+    the jam rule.
     """
     n_mob = g.n_mobile[0]
     window_steps = p.window_steps
@@ -692,7 +686,7 @@ def drift(g, p, duration):
     window_end = position == window_steps - 1
     queue_clear(g.heap, g.heap_where, g.heap_size)
     if position == 0 and window_steps > 1:
-        g.events_before[:] = 0
+        g.events_peak[:] = 0
     for k in range(n_mob):
         i = g.mobile[k]
         g.t_local[i] = 0.0
@@ -748,7 +742,7 @@ def drift(g, p, duration):
                 g.count[j] += 1
                 g.events_in_step[j] += 1
                 g.counters[C_GRAIN_COLLISIONS] += 1
-                if over_event_cap(g, p, j):
+                if g.events_in_step[j] > p.max_events:
                     halt(g, p, j)
                 predict(g, p, j, t)
                 queue_set(g.heap, g.heap_where, g.heap_size, g.ev_time, j)
@@ -777,7 +771,7 @@ def drift(g, p, duration):
             cross_cell(g, i)
         if deposited:
             continue
-        if over_event_cap(g, p, i):
+        if g.events_in_step[i] > p.max_events:
             halt(g, p, i)
         predict(g, p, i, t)
         queue_set(g.heap, g.heap_where, g.heap_size, g.ev_time, i)
@@ -793,9 +787,10 @@ def drift(g, p, duration):
                 dy = minimum_image(g.pos[i, 1] - g.drift_start[i, 1], g.geometry[4])
                 dz = g.pos[i, 2] - g.drift_start[i, 2]
                 still = dx * dx + dy * dy + dz * dz < (STUCK_MOTION * g.diameter[i]) ** 2
-                g.stuck[i] = g.stuck[i] + 1 if (still or over_event_cap(g, p, i)) else 0
+                halted = max(g.events_in_step[i], g.events_peak[i]) > p.max_events
+                g.stuck[i] = g.stuck[i] + 1 if (still or halted) else 0
             else:
-                g.events_before[i] += g.events_in_step[i]
+                g.events_peak[i] = max(g.events_peak[i], g.events_in_step[i])
             g.mobile[kept] = i
             kept += 1
     g.n_mobile[0] = kept

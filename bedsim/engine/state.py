@@ -92,7 +92,7 @@ Grains = namedtuple(
         "ev_partner_count",  # int64 (n,) partner's count when the event was predicted
         "ev_axis",  # int64 (n,) for a cell crossing: 2*axis + (1 if upward)
         "events_in_step",  # int64 (n,) events handled for the grain this step
-        "events_before",  # int64 (n,) events handled for it in the earlier steps of this rule window
+        "events_peak",  # int64 (n,) most events handled for it in one earlier step of this rule window
         "heap",  # int64 (n,) event queue
         "heap_where",  # int64 (n,)
         "heap_size",  # int64 (1,)
@@ -135,8 +135,8 @@ Physics = namedtuple(
         "drag_law",  # DRAG_* code
         "capture_on_plane",  # settling: a grain reaching z = 0 stays there
         "partial_jams",  # a slow group's members stuck for STUCK_WINDOWS windows rest on their own
-        "max_events",  # events per grain per rule window before the grain is halted for the window
-        "window_steps",  # steps in a rule window (the halt and the jam rule), about rest_time (1)
+        "max_events",  # events per grain per step before the grain is halted for the step
+        "window_steps",  # steps in a rule window of the jam rule, about rest_time (1)
         "approach_epsilon",  # approach speed of touching grains taken as zero (m/s)
         "impact_threshold",  # speed above which a struck surface grain is dislodged; inf: never (m/s)
         "momentum_scale",  # (s + Cm) / s: momentum with added mass per unit grain momentum (1)
@@ -189,13 +189,15 @@ def make_physics(
     the rest speed, the same at every step below it: were they to shrink with the step,
     a smaller step would change the contact model, and resting grains would chatter
     through ever more events (the first 0.08 s of a run at 0.125 ms took 369 s with
-    tolerances tied to the step, 4 s without). For the same reason the engine's two
-    guards count in rule windows of ``window_steps`` steps, the whole number of steps
-    nearest rest_time (one step at and above it, and whenever rest_time is None): a
-    grain with more than max_events events in one window is halted (``drift.halt``),
-    and the jam rule (``drift.deposit_slow_clusters``) looks at the grains' motion over
-    whole windows. With one window per step they would halt and jam grains four times
-    as readily at 0.5 ms as at 2 ms.
+    tolerances tied to the step, 4 s without). For the same reason the jam rule
+    (``drift.deposit_slow_clusters``) looks at the grains' motion over rule windows of
+    ``window_steps`` steps, the whole number of steps nearest rest_time (one step at
+    and above it, and whenever rest_time is None): counted in steps, it jammed grains
+    four times as soon, and at four times the speed, at 0.5 ms as at 2 ms. The halt of
+    a grain after max_events events in one step (``drift.halt``) stays a bound on the
+    work of a step: a grain resting on its supports has a contact or so each step, so
+    its events in a fixed time grow as 1/dt, and a cap per window would halt resting
+    grains at small steps.
     smallest_diameter (m): when given, that approach speed is also at most
     OVERLAP_PER_STEP * smallest_diameter / dt, so that for fine grains at a large step
     the overlap it allows stays a small fraction of a diameter.
