@@ -579,8 +579,11 @@ def deposit_slow_clusters(g, p, members):
     STUCK_WINDOWS rule windows running is jammed: the event-driven contacts cannot move it (frictionless grains wedged so
     that each contact drives the next), so it comes to rest where it is, each member
     on its best-fitting contacts, held or not (counted in C_JAMMED_DEPOSITS; the bed's
-    n_unheld diagnostic reports such grains). members: bool (n,) scratch, all False on
-    entry and exit. Returns the number of grains deposited.
+    n_unheld diagnostic reports such grains). With p.partial_jams (settling, for a
+    batch that will not come to rest) the stuck members of a group come to rest so even
+    while another member creeps, and the others may then be held by them
+    (``deposit_stuck_members``). members: bool (n,) scratch, all False on entry and
+    exit. Returns the number of grains deposited.
     """
     n_mob = g.n_mobile[0]
     cluster = np.empty(MAX_CLUSTER, dtype=np.int64)
