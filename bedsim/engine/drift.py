@@ -531,21 +531,13 @@ STUCK_MOTION = 1e-4
 
 
 @kernel
-def deposit_stuck_members(g, p, cluster, size, members):
-    """Bring to rest where they are the members of a slow group (``cluster[:size]``,
-    flagged in ``members``) stuck for STUCK_WINDOWS windows running, each on its
-    best-fitting static contacts, held or not (counted as jammed deposits); the others
-    stay flagged, to be held, now, by them. For a group in which a member creeps (moves
-    more than STUCK_MOTION a window) while the rest are wedged, which the jam rule for
-    whole groups never brings to rest. A stuck member rests on static grains, the
-    plane and the other stuck members only. Returns the number of grains deposited."""
-    normals = np.empty((MAX_CONTACTS, 3))
-    owners = np.empty(MAX_CONTACTS, dtype=np.int64)
-    chosen = np.empty(3, dtype=np.int64)
-    force = np.empty(3)
-    for q in range(size):
-        i = cluster[q]
-        members[i] = g.stuck[i] >= STUCK_WINDOWS
+def deposit_members(g, p, cluster, size, members, jammed, normals, owners, chosen, force):
+    """Bring to rest, in group order, the members of ``cluster[:size]`` flagged in
+    ``members``, each on its best-fitting contacts among the static grains, the plane
+    and the other flagged members (held or not: the caller has struck off the unheld
+    ones, or they are jammed). ``jammed`` counts them in C_JAMMED_DEPOSITS too.
+    normals, owners, chosen, force: scratch as in ``touching_contacts``, ``is_held``.
+    Returns the number of grains deposited."""
     deposited = 0
     for q in range(size):
         i = cluster[q]
@@ -555,11 +547,9 @@ def deposit_stuck_members(g, p, cluster, size, members):
             is_held(normals, m, force, p.hold_tolerance, chosen)
             deposit(g, p, i, owners, chosen)
             g.counters[C_DEPOSITIONS] += 1
-            g.counters[C_JAMMED_DEPOSITS] += 1
+            if jammed:
+                g.counters[C_JAMMED_DEPOSITS] += 1
             deposited += 1
-    for q in range(size):
-        i = cluster[q]
-        members[i] = g.state[i] == MOBILE
     return deposited
 
 
@@ -582,7 +572,7 @@ def deposit_slow_clusters(g, p, members):
     n_unheld diagnostic reports such grains). With p.partial_jams (settling, for a
     batch that will not come to rest) the stuck members of a group come to rest so even
     while another member creeps, and the others may then be held by them
-    (``deposit_stuck_members``). members: bool (n,) scratch, all False on entry and
+    (``deposit_members``). members: bool (n,) scratch, all False on entry and
     exit. Returns the number of grains deposited.
     """
     n_mob = g.n_mobile[0]
@@ -634,7 +624,13 @@ def deposit_slow_clusters(g, p, members):
             if g.stuck[cluster[q]] < STUCK_WINDOWS:
                 jammed = False
         if not jammed and p.partial_jams:
-            deposited += deposit_stuck_members(g, p, cluster, size, members)
+            # the members stuck beside a creeping one rest first, on static grains, the
+            # plane and each other; the others may then be held by them
+            for q in range(size):
+                members[cluster[q]] = g.stuck[cluster[q]] >= STUCK_WINDOWS
+            deposited += deposit_members(g, p, cluster, size, members, True, normals, owners, chosen, force)
+            for q in range(size):
+                members[cluster[q]] = g.state[cluster[q]] == MOBILE
         changed = not jammed
         while changed:
             changed = False
@@ -647,18 +643,8 @@ def deposit_slow_clusters(g, p, members):
                 if m == 0 or not is_held(normals, m, force, p.hold_tolerance, chosen):
                     members[i] = False
                     changed = True
-        # deposit the held members, lowest first, each on its static or held contacts
-        for q in range(size):
-            i = cluster[q]
-            if members[i]:
-                m = touching_contacts(g, p, i, members, normals, owners)
-                hold_force(g, p, i, force)
-                is_held(normals, m, force, p.hold_tolerance, chosen)
-                deposit(g, p, i, owners, chosen)
-                g.counters[C_DEPOSITIONS] += 1
-                if jammed:
-                    g.counters[C_JAMMED_DEPOSITS] += 1
-                deposited += 1
+        # deposit the held members, each on its static or held contacts
+        deposited += deposit_members(g, p, cluster, size, members, jammed, normals, owners, chosen, force)
         for q in range(size):
             members[cluster[q]] = False
     if deposited:
