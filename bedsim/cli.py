@@ -16,7 +16,7 @@ Commands::
     bedsim sweep SWEEP [--workers N | --scheduler ADDRESS] [--dry-run] [--json]
                                   run every run of a sweep (a base run spec and lists of
                                   values), each into SWEEP-FOLDER/<run id>
-    bedsim collect RUN_DIRS... -o FILE.nc [--csv FILE.csv] [--strict] [--overwrite]
+    bedsim collect RUN_DIRS|TABLES... -o FILE.nc [--csv FILE.csv] [--strict] [--overwrite]
                                   gather finished runs into one table along "run"
     bedsim converge [CONFIG] [--steps LIST] [--from-run DIR]
                                   error against run time (step ladders, statistics)
@@ -430,7 +430,8 @@ def sweep_command(
 @_reports_errors
 def collect_command(
     run_dirs: Annotated[
-        list[Path], typer.Argument(help="Run folders, or sweep folders whose subfolders are runs.")
+        list[Path], typer.Argument(help="Run folders, sweep folders whose subfolders are runs, or tables "
+                                        "collected before (.nc or .csv).")
     ],
     out: Annotated[
         Path, typer.Option("--out", "-o", help="netCDF file of the table.", show_default=False)
@@ -451,7 +452,9 @@ def collect_command(
 
     Columns: run_id, tau_star, shear_stress, restitution, shelter_length, seed and
     bed_seed (from each run's config.toml), bed_hash, phi_mean, phi_stderr,
-    equilibrium_start_s, layer_velocity_m_s and wall_time_s (from its summary.json). An unfinished run (no
+    equilibrium_start_s, layer_velocity_m_s and wall_time_s (from its summary.json). A
+    table collected before (netCDF, or the CSV of --csv) adds its rows as they are; a run
+    found twice is taken from the first argument that holds it. An unfinished run (no
     summary.json) is left out with a note on stderr, or refused with --strict. Prints
     the files written on stdout.
     """

@@ -37,7 +37,7 @@ plot_app = typer.Typer(
     rich_markup_mode=None,
 )
 
-SeriesFiles = Annotated[list[Path], typer.Argument(help="netCDF tables written by bedsim collect.")]
+SeriesFiles = Annotated[list[Path], typer.Argument(help="Tables written by bedsim collect (netCDF, or its CSV).")]
 OutFile = Annotated[Path, typer.Option("--out", "-o", help="PNG file to write.", show_default=False)]
 Overwrite = Annotated[bool, typer.Option("--overwrite", help="Replace an existing output file.")]
 Restitution = Annotated[float, typer.Option("--restitution", help="Rn of the series' runs (1).")]

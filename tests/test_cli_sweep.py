@@ -281,6 +281,34 @@ def test_collect_writes_a_sorted_table_with_units_and_a_csv(workdir: Path, refer
     assert_ran(invoke("collect", str(reference), "-o", "series.nc", "--overwrite"))
 
 
+def test_a_table_collected_before_joins_a_new_one_exactly(workdir: Path, reference: Path) -> None:
+    """A run whose folder is gone lives on in its table: collect, report and plot read the
+    CSV (and the netCDF) back bit for bit, and a table merged with run folders equals the
+    table of all the folders."""
+    from bedsim.sweep.collect import read_series
+
+    folders = sorted(p for p in reference.iterdir() if p.is_dir())
+    assert_ran(invoke("collect", *map(str, folders[:2]), "-o", "old.nc", "--csv", "old.csv"))
+    for old in ("old.csv", "old.nc"):
+        assert_same_results(read_series([Path(old)]), table(*folders[:2]))
+        merged = invoke("collect", old, *map(str, folders), "-o", f"merged-{old}.nc")
+        assert_ran(merged)
+        assert merged.stderr.count("already collected from") == 2
+        with xr.open_dataset(f"merged-{old}.nc") as ds:
+            assert_same_results(ds.load(), table(reference))
+            assert ds["phi_mean"].attrs["units"] == "1" and ds.sizes == {"run": N_RUNS}
+    # a CSV that is not a table: one line naming the file and the row or the columns
+    Path("bad.csv").write_text(Path("old.csv").read_text().replace(",0.5,", ",half,", 1))
+    bad = invoke("collect", "bad.csv", "-o", "bad.nc")
+    assert bad.exit_code == 2
+    assert_one_line_error(bad.stderr, "bad.csv, row 2", "is not a number")
+    Path("other.csv").write_text("a,b\n1,2\n")
+    other = invoke("report", "other.csv")
+    assert other.exit_code == 2
+    assert_one_line_error(other.stderr, "other.csv is not a table written by bedsim collect", "missing: run_id")
+    assert not Path("bad.nc").exists()
+
+
 def test_collect_leaves_out_an_unfinished_run_unless_strict(workdir: Path, reference: Path) -> None:
     copy = workdir / "copy"
     shutil.copytree(reference, copy)

@@ -2,8 +2,10 @@
 
 Each run folder gives one row: its id (the hash of its config.toml), the swept values
 read from config.toml, and the results read from summary.json. A folder without a
-summary.json holds an unfinished run. The table is sorted by tau_star, then
-restitution, shelter length, seed and bed seed, and written as netCDF (CF attributes) or CSV.
+summary.json holds an unfinished run. A table collected before (netCDF or CSV) gives its
+rows as they are, so runs made on other machines, or whose folders are gone, join a new
+table. The table is sorted by tau_star, then restitution, shelter length, seed and bed
+seed, and written as netCDF (CF attributes) or CSV.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from bedsim.errors import BedsimError
 from bedsim.output.timeseries import history_entry
 
 __all__ = ["SeriesVariable", "SERIES_VARIABLES", "SORT_ORDER", "RUN_DIMENSION", "find_run_folders",
-           "collect_runs", "write_series_netcdf", "write_series_csv", "read_series"]
+           "collect_runs", "write_series_netcdf", "write_series_csv", "read_series", "read_series_csv"]
 
 RUN_DIMENSION = "run"
 """The dimension of the collected table: one entry per run."""
@@ -140,37 +142,25 @@ def _number(value: Any) -> float:
     return math.nan if value is None else float(value)
 
 
-def collect_runs(paths: Iterable[Path], *, strict: bool = False, say: Say = lambda _: None) -> xr.Dataset:
-    """One dataset along ``run`` of the finished runs in ``paths`` (run or sweep folders).
+def _table_rows(table: xr.Dataset) -> Iterator[dict[str, Any]]:
+    """The rows of a collected table, as `collect_runs` builds them from run folders (a
+    column the table lacks, one of LATER_COLUMNS, as None)."""
+    for k in range(table.sizes[RUN_DIMENSION]):
+        row = {}
+        for variable in SERIES_VARIABLES:
+            if variable.name not in table:
+                row[variable.name] = None
+                continue
+            value = table[variable.name].values[k]
+            row[variable.name] = (str(value) if variable.dtype == "str"
+                                  else int(value) if variable.dtype == "i8" else float(value))
+        yield row
 
-    An unfinished run (no summary.json) is left out with a note through ``say``, or
-    refused (BedsimError) when ``strict``. A folder named twice is taken once; a run
-    found in two folders (the same config run twice) is taken from the first.
-    """
-    rows: list[dict[str, Any]] = []
-    seen_folders: set[Path] = set()
-    first_folder: dict[str, Path] = {}
-    for folder in find_run_folders(paths):
-        if folder.resolve() in seen_folders:
-            continue
-        seen_folders.add(folder.resolve())
-        config = load_config(folder / "config.toml", RunConfig)
-        run_id = spec_hash(config)
-        if not (folder / "summary.json").exists():
-            if strict:
-                raise BedsimError(f"{folder}: unfinished run (no summary.json): finish it, "
-                                  f"or leave out --strict to skip it")
-            say(f"bedsim: {folder}: unfinished run (no summary.json): left out")
-            continue
-        if run_id in first_folder:
-            say(f"bedsim: {folder}: run {run_id} is already collected from {first_folder[run_id]}: left out")
-            continue
-        first_folder[run_id] = folder
-        summary = _read_summary(folder, config)
-        rows.append({v.name: v.read(config, summary) for v in SERIES_VARIABLES})
-    if not rows:
-        raise BedsimError("no finished run to collect")
-    rows.sort(key=lambda row: tuple(row[k] if k == "run_id" else _number(row[k]) for k in SORT_ORDER))
+
+def _as_table(rows: list[dict[str, Any]]) -> xr.Dataset:
+    """The dataset along ``run`` of ``rows`` (one dict of SERIES_VARIABLES values per run),
+    sorted by SORT_ORDER, each column with its long name and units."""
+    rows = sorted(rows, key=lambda row: tuple(row[k] if k == "run_id" else _number(row[k]) for k in SORT_ORDER))
     data = {}
     for variable in SERIES_VARIABLES:
         column = [row[variable.name] for row in rows]
@@ -185,6 +175,57 @@ def collect_runs(paths: Iterable[Path], *, strict: bool = False, say: Say = lamb
             attrs["units"] = variable.units
         data[variable.name] = xr.Variable((RUN_DIMENSION,), values, attrs)
     return xr.Dataset(data)
+
+
+def _collected_rows(path: Path, *, strict: bool, say: Say) -> Iterator[tuple[Path, dict[str, Any]]]:
+    """(where, row) for each run ``path`` names: a table collected before (a file), or
+    the finished runs of a run or sweep folder."""
+    if path.is_file():
+        for row in _table_rows(read_series([path])):
+            yield path, row
+        return
+    for folder in find_run_folders([path]):
+        config = load_config(folder / "config.toml", RunConfig)
+        if not (folder / "summary.json").exists():
+            if strict:
+                raise BedsimError(f"{folder}: unfinished run (no summary.json): finish it, "
+                                  f"or leave out --strict to skip it")
+            say(f"bedsim: {folder}: unfinished run (no summary.json): left out")
+            continue
+        summary = _read_summary(folder, config)
+        yield folder, {v.name: v.read(config, summary) for v in SERIES_VARIABLES}
+
+
+def collect_runs(paths: Iterable[Path], *, strict: bool = False, say: Say = lambda _: None) -> xr.Dataset:
+    """One dataset along ``run`` of the finished runs in ``paths``: run folders, sweep
+    folders, or tables collected before (netCDF or CSV files, their rows taken as they are).
+
+    An unfinished run (no summary.json) is left out with a note through ``say``, or
+    refused (BedsimError) when ``strict``. A folder named twice is taken once; a run
+    found twice (the same config run twice, or a run already in a table) is taken from
+    the first path that holds it, with a note.
+    """
+    rows: list[dict[str, Any]] = []
+    seen: set[Path] = set()
+    first_source: dict[str, Path] = {}
+    for path in paths:
+        if path.resolve() in seen:
+            continue
+        seen.add(path.resolve())
+        if not path.exists():
+            raise BedsimError(f"{path} does not exist")
+        for source, row in _collected_rows(path, strict=strict, say=say):
+            run_id = row["run_id"]
+            if run_id in first_source:
+                if first_source[run_id].resolve() != source.resolve():
+                    say(f"bedsim: {source}: run {run_id} is already collected from {first_source[run_id]}: "
+                        f"left out")
+                continue
+            first_source[run_id] = source
+            rows.append(row)
+    if not rows:
+        raise BedsimError("no finished run to collect")
+    return _as_table(rows)
 
 
 def _source() -> str:
@@ -220,24 +261,64 @@ def write_series_csv(series: xr.Dataset, path: Path) -> None:
     write_text_atomic(path, text.getvalue())
 
 
+def read_series_csv(path: Path) -> xr.Dataset:
+    """The collected table in CSV file ``path`` (written by `write_series_csv`), with the
+    long names and units of SERIES_VARIABLES; its numbers read back exactly. BedsimError
+    (one line naming the file, and the row) for a file that is not such a table."""
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            lines = list(csv.reader(handle))
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise BedsimError(f"series {path} is not a readable CSV file ({error})") from None
+    header = lines[0] if lines else []
+    names = [v.name for v in SERIES_VARIABLES]
+    missing = [name for name in names if name not in header and name not in LATER_COLUMNS]
+    if missing or len(set(header)) != len(header) or any(name not in names for name in header):
+        raise BedsimError(f"series {path} is not a table written by bedsim collect: its header must name "
+                          f"the columns {', '.join(names)}" + (f" (missing: {', '.join(missing)})" if missing else ""))
+    rows = []
+    for number, cells in enumerate(lines[1:], start=2):
+        if len(cells) != len(header):
+            raise BedsimError(f"series {path}, row {number}: {len(cells)} cells for {len(header)} columns")
+        row: dict[str, Any] = dict.fromkeys(names)
+        for name, cell in zip(header, cells, strict=True):
+            dtype = next(v.dtype for v in SERIES_VARIABLES if v.name == name)
+            try:
+                row[name] = cell if dtype == "str" else int(cell) if dtype == "i8" else float(cell)
+            except ValueError:
+                raise BedsimError(f"series {path}, row {number}: {name} {cell!r} is not "
+                                  f"{'an integer' if dtype == 'i8' else 'a number'}") from None
+        rows.append(row)
+    if not rows:
+        raise BedsimError(f"series {path} holds no runs")
+    table = _as_table(rows)
+    return table[[name for name in names if name in header]]
+
+
+def _read_series_netcdf(path: Path) -> xr.Dataset:
+    """The collected table in netCDF file ``path``; BedsimError for one that is not such a table."""
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as opened:
+            table = opened.load()
+    except (OSError, ValueError, RuntimeError) as error:
+        raise BedsimError(f"series {path} is not a readable netCDF file ({error})") from None
+    missing = [v.name for v in SERIES_VARIABLES if v.name not in table and v.name not in LATER_COLUMNS]
+    if RUN_DIMENSION not in table.dims or missing:
+        raise BedsimError(f"series {path} is not a table written by bedsim collect "
+                          f"(missing: {', '.join(missing) or RUN_DIMENSION})")
+    return table[[v.name for v in SERIES_VARIABLES if v.name in table]]
+
+
 def read_series(paths: Iterable[Path]) -> xr.Dataset:
-    """The collected tables in netCDF files ``paths`` (written by `write_series_netcdf`)
-    as one table along ``run``; a run found in two files is taken once. BedsimError (one
-    line naming the file) for a missing file or one that is not such a table."""
+    """The collected tables in ``paths`` (netCDF written by `write_series_netcdf`, or a
+    ``.csv`` written by `write_series_csv`) as one table along ``run``; a run found in
+    two files is taken once. BedsimError (one line naming the file) for a missing file
+    or one that is not such a table."""
     tables = []
-    for path in paths:
-        if not Path(path).is_file():
+    for path in map(Path, paths):
+        if not path.is_file():
             raise BedsimError(f"series {path} does not exist")
-        try:
-            with xr.open_dataset(path, engine="netcdf4") as opened:
-                table = opened.load()
-        except (OSError, ValueError, RuntimeError) as error:
-            raise BedsimError(f"series {path} is not a readable netCDF file ({error})") from None
-        missing = [v.name for v in SERIES_VARIABLES if v.name not in table and v.name not in LATER_COLUMNS]
-        if RUN_DIMENSION not in table.dims or missing:
-            raise BedsimError(f"series {path} is not a table written by bedsim collect "
-                              f"(missing: {', '.join(missing) or RUN_DIMENSION})")
-        tables.append(table[[v.name for v in SERIES_VARIABLES if v.name in table]])
+        tables.append(read_series_csv(path) if path.suffix.lower() == ".csv" else _read_series_netcdf(path))
     if not tables:
         raise BedsimError("no series file given")
     series = xr.concat(tables, dim=RUN_DIMENSION)
