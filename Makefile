@@ -29,7 +29,7 @@ bench: $(STAMP)
 demo: $(STAMP)
 	$(BEDSIM) run configs/demo.toml --out runs/demo --overwrite
 
-# The paper's figures 6-12 over its 50,000-grain bed and the step study: the four
+# The paper's figures 6-12 over its 50,000-grain bed and the step study: the six
 # sweeps (a killed one resumes where it stopped), their table, the plots and the report
 # under docs/.
 validate: $(STAMP)
@@ -38,7 +38,9 @@ validate: $(STAMP)
 	$(BEDSIM) sweep configs/fig12.toml --workers $(WORKERS) > /dev/null
 	$(BEDSIM) sweep configs/step.toml --workers $(WORKERS) > /dev/null
 	$(BEDSIM) sweep configs/step_beds.toml --workers $(WORKERS) > /dev/null
-	$(BEDSIM) collect $(SERIES)/fig10 $(SERIES)/fig11 $(SERIES)/fig12 $(SERIES)/step $(SERIES)/step_beds \
+	$(BEDSIM) sweep configs/step_beds_02.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) collect $(SERIES)/fig10 $(SERIES)/fig11 $(SERIES)/fig12 $(SERIES)/step \
+	    $(SERIES)/step_beds $(SERIES)/step_beds_02 \
 	    --strict --overwrite \
 	    -o $(SERIES)/series.nc --csv docs/series.csv
 	$(BEDSIM) plot transport $(SERIES)/series.nc -o docs/fig10.png --overwrite
