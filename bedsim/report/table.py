@@ -85,7 +85,7 @@ def _step_table(rungs: list[StepRung]) -> str:
     """One row per tau* and step: phi over the beds, its change against the smallest
     step (mean and by bed), the observed order and the wall time of a run."""
     header = ["τ*", "step (ms)", "φ", "± (beds)", "φ − φ(finest step)", "by bed seed", "observed order",
-              "wall per run (s)"]
+              "wall per run (s, mean)"]
     body = []
     for rung in rungs:
         finest = rung.reference
