@@ -8,6 +8,8 @@ export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 BEDSIM := $(VENV)/bin/bedsim
 SERIES := runs/series
 WORKERS ?= 2
+# test processes: most of a fresh suite's time is compiling the scenes' steps, one core each
+TEST_WORKERS ?= 2
 
 .PHONY: setup test bench demo validate clean
 
@@ -20,7 +22,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 bench: $(STAMP)
 	$(PY) -m bedsim.bench

@@ -9,6 +9,8 @@ in a branch the feature types rule out leaves none.
 
 from __future__ import annotations
 
+import functools
+
 import numba
 import numpy as np
 import pytest
@@ -51,12 +53,18 @@ def _mangled(kernel) -> str:
     return "_ZN" + "".join(f"{len(part)}{part}" for part in parts) + "B"
 
 
+@functools.cache
+def _fresh_llvm(kernel, signature) -> str:
+    """The optimised LLVM of ``kernel`` compiled afresh (uncached) for ``signature``; each
+    is compiled once per session (a whole step takes minutes)."""
+    fresh = numba.njit(cache=False, nogil=True, error_model="numpy")(kernel.py_func)
+    fresh.compile(signature)
+    return fresh.inspect_llvm(signature)
+
+
 def _compiled_in(kernel, args, candidates) -> set[str]:
     """Names of the ``candidates`` kernels whose code is in ``kernel`` compiled for ``args``."""
-    fresh = numba.njit(cache=False, nogil=True, error_model="numpy")(kernel.py_func)
-    signature = tuple(numba.typeof(a) for a in args)
-    fresh.compile(signature)
-    llvm = fresh.inspect_llvm(signature)
+    llvm = _fresh_llvm(kernel, tuple(numba.typeof(a) for a in args))
     return {c.py_func.__name__ for c in candidates if _mangled(c) in llvm}
 
 

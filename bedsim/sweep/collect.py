@@ -276,13 +276,14 @@ def read_series_csv(path: Path) -> xr.Dataset:
     if missing or len(set(header)) != len(header) or any(name not in names for name in header):
         raise BedsimError(f"series {path} is not a table written by bedsim collect: its header must name "
                           f"the columns {', '.join(names)}" + (f" (missing: {', '.join(missing)})" if missing else ""))
+    dtypes = {v.name: v.dtype for v in SERIES_VARIABLES}
     rows = []
     for number, cells in enumerate(lines[1:], start=2):
         if len(cells) != len(header):
             raise BedsimError(f"series {path}, row {number}: {len(cells)} cells for {len(header)} columns")
         row: dict[str, Any] = dict.fromkeys(names)
         for name, cell in zip(header, cells, strict=True):
-            dtype = next(v.dtype for v in SERIES_VARIABLES if v.name == name)
+            dtype = dtypes[name]
             try:
                 row[name] = cell if dtype == "str" else int(cell) if dtype == "i8" else float(cell)
             except ValueError:
