@@ -298,7 +298,10 @@ def test_a_table_collected_before_joins_a_new_one_exactly(workdir: Path, referen
             assert_same_results(ds.load(), table(reference))
             assert ds["phi_mean"].attrs["units"] == "1" and ds.sizes == {"run": N_RUNS}
     # a CSV that is not a table: one line naming the file and the row or the columns
-    Path("bad.csv").write_text(Path("old.csv").read_text().replace(",0.5,", ",half,", 1))
+    lines = Path("old.csv").read_text().splitlines()
+    cells = lines[1].split(",")
+    cells[lines[0].split(",").index("restitution")] = "half"
+    Path("bad.csv").write_text("\n".join([lines[0], ",".join(cells), *lines[2:]]) + "\n")
     bad = invoke("collect", "bad.csv", "-o", "bad.nc")
     assert bad.exit_code == 2
     assert_one_line_error(bad.stderr, "bad.csv, row 2", "is not a number")

@@ -142,6 +142,12 @@ def _number(value: Any) -> float:
     return math.nan if value is None else float(value)
 
 
+def _typed(value: Any, dtype: str) -> str | int | float:
+    """``value`` as a cell of a column of ``dtype`` ("str", "i8" or "f8"); ValueError if
+    it is not one."""
+    return str(value) if dtype == "str" else int(value) if dtype == "i8" else float(value)
+
+
 def _table_rows(table: xr.Dataset) -> Iterator[dict[str, Any]]:
     """The rows of a collected table, as `collect_runs` builds them from run folders (a
     column the table lacks, one of LATER_COLUMNS, as None)."""
@@ -151,9 +157,7 @@ def _table_rows(table: xr.Dataset) -> Iterator[dict[str, Any]]:
             if variable.name not in table:
                 row[variable.name] = None
                 continue
-            value = table[variable.name].values[k]
-            row[variable.name] = (str(value) if variable.dtype == "str"
-                                  else int(value) if variable.dtype == "i8" else float(value))
+            row[variable.name] = _typed(table[variable.name].values[k], variable.dtype)
         yield row
 
 
@@ -285,7 +289,7 @@ def read_series_csv(path: Path) -> xr.Dataset:
         for name, cell in zip(header, cells, strict=True):
             dtype = dtypes[name]
             try:
-                row[name] = cell if dtype == "str" else int(cell) if dtype == "i8" else float(cell)
+                row[name] = _typed(cell, dtype)
             except ValueError:
                 raise BedsimError(f"series {path}, row {number}: {name} {cell!r} is not "
                                   f"{'an integer' if dtype == 'i8' else 'a number'}") from None
