@@ -143,15 +143,19 @@ def measure(scene: str, tau: float, spin_up: float, measured: float, bed: dict, 
     if comparison is None:
         wall, moving = _timed(g, p, f, steps)
     else:
-        other = p._replace(features=_variant(p.features, comparison))
+        from bedsim.engine.features import flow_switches, grain_switches
+
+        flipped = _variant(sc.features, comparison)
+        other_p = p._replace(features=grain_switches(flipped))
+        other_f = f._replace(features=flow_switches(flipped))  # the same arrays
         saved_g, saved_f = _snapshot(g), _snapshot(f)
-        advance_transport(g, other, f, 1)  # compile the variant
+        advance_transport(g, other_p, other_f, 1)  # compile the variant
         best = {}
         for _ in range(TURNS):
-            for label, physics in (("scene", p), ("variant", other)):
+            for label, physics, flow in (("scene", p, f), ("variant", other_p, other_f)):
                 _restore(g, saved_g)
                 _restore(f, saved_f)
-                result = _timed(g, physics, f, steps)
+                result = _timed(g, physics, flow, steps)
                 if label not in best or result[0] < best[label][0]:
                     best[label] = result
         wall, moving = best["scene"]

@@ -1,4 +1,5 @@
-"""Shared fixtures: one small settled bed, built once per test session."""
+"""Shared fixtures: one small settled bed, built once per test session, and the
+scene steps compiled once across the test processes."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from bedsim.bed.settle import settle_bed
 from bedsim.bed.store import write_bed
 from bedsim.config.io import bed_spec_hash
 from bedsim.config.models import BedSpec, SettleConfig, SettlingSpec
+from warm import compile_share_and_wait, xdist_worker
 
 SMALL_BED = SettleConfig(
     bed=BedSpec(grain_count=600, length_x=0.03, length_y=0.03, settling=SettlingSpec(batch_size=100))
@@ -41,3 +43,12 @@ def small_bed(tmp_path_factory) -> SmallBed:
     path = tmp_path_factory.mktemp("beds") / "small.nc"
     write_bed(path, arrays, SMALL_BED, diagnostics)
     return SmallBed(path, arrays, SMALL_BED, bed_spec_hash(SMALL_BED))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_steps():
+    """Under pytest-xdist, the suite's scene steps compiled before any test, each by
+    one process only (``warm.py``); in one process, each test compiles what it needs."""
+    worker = xdist_worker()
+    if worker is not None:
+        compile_share_and_wait(*worker)

@@ -163,9 +163,10 @@ def test_drag_entrains_a_grain_exactly_beyond_its_hold_range(factor, entrained):
     base, rest_height, supports = pocket_of_three(d)
     supports[3] = (0, 1, 2)
     g = scene(base + [(0.02, 0.02, rest_height)], [d] * 4, [False] * 4, supports=supports)
-    p = physics(dt=1e-3, features=make_features(coupled_flow=False))  # U_s stays where it is set
+    p = physics(dt=1e-3)
     f = make_flow(4, applied_stress=0.0, fluid_density=1000.0, area=0.04**2, thickness_floor=d,
-                  shelter_length=0.0, d_max=d, entrainable=[False, False, False, True])
+                  shelter_length=0.0, d_max=d, entrainable=[False, False, False, True],
+                  features=make_features(coupled_flow=False))  # U_s stays where it is set
     prepare(g, p, f)
     assert f.n_surface[0] == 1 and f.surface[0] == 3
     hi = f.hold_upper[3]

@@ -593,7 +593,9 @@ def deposit_slow_clusters(g, p, members):
         v = g.vel[seed]
         if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > rest2:
             continue
-        size = 1
+        # np.int64 and np.bool_, not literals: numba would first type the calls below
+        # with a literal's own type, and compile deposit_members once more for each
+        size = np.int64(1)
         cluster[0] = seed
         members[seed] = True
         q = 0
@@ -619,7 +621,7 @@ def deposit_slow_clusters(g, p, members):
                     j = g.nxt[j]
         for q in range(size):
             g.events_in_step[cluster[q]] = -1
-        jammed = True
+        jammed = np.bool_(True)
         for q in range(size):
             if g.stuck[cluster[q]] < STUCK_WINDOWS:
                 jammed = False
@@ -628,7 +630,8 @@ def deposit_slow_clusters(g, p, members):
             # plane and each other; the others may then be held by them
             for q in range(size):
                 members[cluster[q]] = g.stuck[cluster[q]] >= STUCK_WINDOWS
-            deposited += deposit_members(g, p, cluster, size, members, True, normals, owners, chosen, force)
+            deposited += deposit_members(g, p, cluster, size, members, np.bool_(True), normals, owners, chosen,
+                                         force)
             for q in range(size):
                 members[cluster[q]] = g.state[cluster[q]] == MOBILE
         changed = not jammed

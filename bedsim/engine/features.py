@@ -3,17 +3,24 @@
 A scene pays only for what it uses: a process it does not use is compiled out of the
 step, not skipped by an ``if`` at run time. ``Features`` names the optional processes;
 ``bedsim.run.scene`` chooses them from the run config, and they travel to the kernels
-as ``Physics.features``.
+in ``Physics`` and ``Flow`` (below).
 
 How they are compiled out. Each switch is either ``ON`` (True) or ``OFF`` (None), and
-kernels test it only as ``p.features.x is not None`` (or ``is None``). Numba types a
-None as its own type ``none``, so two feature sets give two argument *types* of
-``Physics``, and every kernel that takes ``p`` is compiled once per feature set. In
-each specialisation ``x is None`` compares types, not values: it is a constant, and the
-optimiser deletes the branch it rules out together with every call in it (the tests
-read the machine code's LLVM to check). Each specialisation is a separate signature of
-the same kernel, so ``cache=True`` stores it on disk like any other signature and a
-fresh process finds it again.
+kernels test it only as ``x is not None`` (or ``is None``). Numba types a None as its
+own type ``none``, so two switch sets give two argument *types*, and every kernel that
+takes them is compiled once per set. In each specialisation ``x is None`` compares
+types, not values: it is a constant, and the optimiser deletes the branch it rules out
+together with every call in it (the tests read the machine code's LLVM to check). Each
+specialisation is a separate signature of the same kernel, so ``cache=True`` stores it
+on disk like any other signature and a fresh process finds it again.
+
+Where the switches travel. A kernel is specialised on every switch its arguments can
+see, so each part of the engine sees only its own: the grain engine's switches
+(``GrainSwitches``: impact entrainment, mobile collisions, energy audit) travel as
+``Physics.features`` (``p.features``), the flow's (``FlowSwitches``: coupled flow,
+sheltering) as ``Flow.features`` (``f.features``). The drift and the collisions take no
+``Flow``, so scenes that differ only in the flow's switches (shelter length 0, say)
+share one compiled drift, the largest part of a step to compile.
 
 Why not a factory of closures (``build_step(flags)`` capturing plain booleans)? Numba
 keys a cached closure on its captured values, which works for booleans, but a step
@@ -45,7 +52,12 @@ OFF = None
 
 FEATURE_NAMES = ("coupled_flow", "impact_entrainment", "mobile_collisions", "sheltering", "energy_audit")
 
+GRAIN_SWITCH_NAMES = ("impact_entrainment", "mobile_collisions", "energy_audit")
+FLOW_SWITCH_NAMES = ("coupled_flow", "sheltering")
+
 Features = namedtuple("Features", FEATURE_NAMES)
+GrainSwitches = namedtuple("GrainSwitches", GRAIN_SWITCH_NAMES)
+FlowSwitches = namedtuple("FlowSwitches", FLOW_SWITCH_NAMES)
 
 
 def make_features(*, coupled_flow=True, impact_entrainment=True, mobile_collisions=True,
@@ -57,6 +69,21 @@ def make_features(*, coupled_flow=True, impact_entrainment=True, mobile_collisio
 
 EVERYTHING = make_features()
 """Every process compiled in: the general step (and the engine's default)."""
+
+
+def grain_switches(features: Features) -> GrainSwitches:
+    """The switches of ``features`` that the grain engine reads (``Physics.features``)."""
+    return GrainSwitches(*(getattr(features, name) for name in GRAIN_SWITCH_NAMES))
+
+
+def flow_switches(features: Features) -> FlowSwitches:
+    """The switches of ``features`` that the flow and the bed surface read (``Flow.features``)."""
+    return FlowSwitches(*(getattr(features, name) for name in FLOW_SWITCH_NAMES))
+
+
+def combined(grain: GrainSwitches, flow: FlowSwitches) -> Features:
+    """The ``Features`` of a scene from the switches of its physics and of its flow."""
+    return Features(**grain._asdict(), **flow._asdict())
 
 
 def describe(features: Features) -> dict[str, bool]:

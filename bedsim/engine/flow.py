@@ -10,6 +10,8 @@ from collections import namedtuple
 
 import numpy as np
 
+from bedsim.engine.features import EVERYTHING, flow_switches
+
 # f.acc[...]: sums over the steps of one output interval, read and reset by the caller
 A_STEPS = 0  # steps summed (1)
 A_VOLUME_FLUX = 1  # sum over moving grains of V u_x, per unit bed area (m^2/s)
@@ -52,17 +54,20 @@ Flow = namedtuple(
         "acc",  # float64 (N_ACC,) interval sums
         "scratch_z",  # float64 (n,)
         "scratch_f",  # float64 (n,)
+        "features",  # engine.features.FlowSwitches: coupled flow and sheltering compiled in or out
     ],
 )
 
 
 def make_flow(n, *, applied_stress, fluid_density, area, thickness_floor, shelter_length, d_max,
-              entrainable):
+              entrainable, features=EVERYTHING):
     """A fresh ``Flow`` for ``n`` grains. entrainable: bool (n,) grains that may move.
 
     applied_stress (Pa), fluid_density (kg/m^3), area (m^2), thickness_floor (m),
-    shelter_length (diameters), d_max (m). Every hold limit and the surface list are
-    marked for computing at the first step.
+    shelter_length (diameters), d_max (m). features: the processes compiled into the
+    step (``engine.features``, default every one); the flow keeps its own switches,
+    coupled flow and sheltering. Every hold limit and the surface list are marked for
+    computing at the first step.
     """
     def ints():
         return np.zeros(n, dtype=np.int64)
@@ -99,4 +104,5 @@ def make_flow(n, *, applied_stress, fluid_density, area, thickness_floor, shelte
         acc=np.zeros(N_ACC),
         scratch_z=np.zeros(n),
         scratch_f=np.zeros(n),
+        features=flow_switches(features),
     )

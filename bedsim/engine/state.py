@@ -12,7 +12,7 @@ import numpy as np
 
 from bedsim.bed.arrays import carried_counts
 from bedsim.engine.cells import fill_grid, make_grid
-from bedsim.engine.features import EVERYTHING
+from bedsim.engine.features import EVERYTHING, grain_switches
 
 STATIC = 0
 MOBILE = 1
@@ -140,7 +140,7 @@ Physics = namedtuple(
         "approach_epsilon",  # approach speed of touching grains taken as zero (m/s)
         "impact_threshold",  # speed above which a struck surface grain is dislodged; inf: never (m/s)
         "momentum_scale",  # (s + Cm) / s: momentum with added mass per unit grain momentum (1)
-        "features",  # engine.features.Features: the optional processes compiled into the step
+        "features",  # engine.features.GrainSwitches: the grain engine's processes compiled in
     ],
 )
 
@@ -207,7 +207,7 @@ def make_physics(
     impact_threshold (m/s): a static surface grain struck hard enough to leave its pocket
     faster than this is dislodged (entrainment by impact, MODEL.md sec. 6); inf never.
     features: the optional processes compiled into the step (``engine.features``;
-    default every one).
+    default every one); Physics keeps the grain engine's switches, ``make_flow`` the flow's.
     """
     s = grain_density / fluid_density
     inertia = s + added_mass
@@ -241,7 +241,7 @@ def make_physics(
         float(max(epsilon, 1e-12)),
         float(impact_threshold),
         float(inertia / s),
-        features,
+        grain_switches(features),
     )
 
 

@@ -19,11 +19,11 @@ loop, in this order::
 Only the grains that can feel the flow (moving grains and static surface grains) cost
 anything per step; buried grains are obstacles in the cell grid and nothing else.
 
-What a scene does not use is compiled out (``engine.features``, carried in
-``p.features``): without ``sheltering`` no wake is marked and no exposure computed;
-without ``coupled_flow`` U_s stays fixed and neither the drag sum nor h_s is formed.
-``drift`` leaves out impact entrainment, mobile-mobile collisions and the energy audit
-in the same way.
+What a scene does not use is compiled out (``engine.features``; the flow's switches
+are carried in ``f.features``): without ``sheltering`` no wake is marked and no
+exposure computed; without ``coupled_flow`` U_s stays fixed and neither the drag sum
+nor h_s is formed. ``drift`` leaves out impact entrainment, mobile-mobile collisions
+and the energy audit in the same way (the grain engine's switches, ``p.features``).
 """
 
 from __future__ import annotations
@@ -139,7 +139,7 @@ def mark_around(g, p, f, c):
             if g.state[j] == STATIC:
                 flag(f, j, True, False)
             j = g.nxt[j]
-    if p.features.sheltering is not None and f.shelter_length > 0.0:
+    if f.features.sheltering is not None and f.shelter_length > 0.0:
         reach = int(math.ceil(f.shelter_length * g.diameter[c] / g.geometry[0]))
         cells = np.empty(9 * (reach + 2), dtype=np.int64)
         m = streamwise_cells(g.cell[c], g.dims, 1, reach, cells)
@@ -267,7 +267,7 @@ def update_flagged(g, p, f):
     hold limits."""
     for k in range(f.n_dirty[0]):
         j = f.dirty[k]
-        if p.features.sheltering is not None and f.exposure_dirty[j] and (f.in_surface[j] or g.state[j] == MOBILE):
+        if f.features.sheltering is not None and f.exposure_dirty[j] and (f.in_surface[j] or g.state[j] == MOBILE):
             g.exposure[j] = exposure_at(g.pos, g.diameter, g.in_play, g.head, g.nxt, g.cell, g.geometry,
                                         g.dims, j, f.shelter_length, f.d_max)
         if f.hold_dirty[j] and f.in_surface[j]:
@@ -298,7 +298,7 @@ def prepare(g, p, f):
     for k in range(g.n_mobile[0]):
         flag(f, g.mobile[k], False, True)
     update_flagged(g, p, f)
-    if p.features.sheltering is not None:
+    if f.features.sheltering is not None:
         mark_wakes(g, f)
 
 
@@ -344,7 +344,7 @@ def merged_thickness(z_static, f_static, n_static, z_mobile, f_mobile, floor):
 @kernel
 def flow_and_entrainment(g, p, f):
     """Drag on every grain that feels the flow; U_s and h_s from it (eq. 2.4) when the
-    flow is coupled (p.features.coupled_flow; otherwise only the drag on the static
+    flow is coupled (f.features.coupled_flow; otherwise only the drag on the static
     surface grains); entrainment by drag of static surface grains (MODEL.md sec. 5, 6)."""
     u_s = g.layer_velocity[0]
     rho = f.fluid_density
@@ -358,7 +358,7 @@ def flow_and_entrainment(g, p, f):
         f.scratch_f[k] = force
         total += force
         slope += dforce
-    if p.features.coupled_flow is not None:
+    if f.features.coupled_flow is not None:
         nm = g.n_mobile[0]
         z_mob = np.empty(nm)
         f_mob = np.empty(nm)
@@ -417,33 +417,29 @@ def accumulate(g, f):
     f.acc[A_LAYER_THICKNESS] += f.layer_thickness[0]
 
 
-@kernel
+@kernel(inline="always")
 def transport_step(g, p, f):
     """Advance grains, bed and flow by one time step p.time_step (s); the processes in
-    p.features only (see the module docstring)."""
+    p.features and f.features only (see the module docstring).
+
+    Inlined into ``advance_recording`` as numba IR, so that a scene compiles one
+    top-level function, not two each holding the whole step."""
     h = 0.5 * p.time_step
     kick_all(g, p, h)
-    if p.features.sheltering is not None:
+    if f.features.sheltering is not None:
         mark_previous_wakes(g, f)
     drift(g, p, p.time_step)
     deposit_slow_clusters(g, p, g.scratch_flags)
     process_changed(g, p, f)
-    if p.features.sheltering is not None:
+    if f.features.sheltering is not None:
         mark_wakes(g, f)
     update_flagged(g, p, f)
-    if p.features.sheltering is not None:
+    if f.features.sheltering is not None:
         update_mobile_exposures(g, f)
     flow_and_entrainment(g, p, f)
     kick_all(g, p, h)
     accumulate(g, f)
     g.counters[C_STEPS] += 1
-
-
-@kernel
-def advance_transport(g, p, f, n_steps):
-    """Run ``n_steps`` transport steps."""
-    for _ in range(n_steps):
-        transport_step(g, p, f)
 
 
 @kernel
@@ -471,6 +467,19 @@ def advance_recording(g, p, f, first_step, n_steps, every, tracked, out):
                 out[rows, q, 7] = g.exposure[i]
             rows += 1
     return rows
+
+
+_NOTHING_TRACKED = np.empty(0, dtype=np.int64)
+_NO_RECORDS = np.empty((0, 0, 8))
+
+
+def advance_transport(g, p, f, n_steps):
+    """Run ``n_steps`` transport steps, recording nothing.
+
+    The loop of ``advance_recording`` with no grain tracked: a scene then compiles one
+    loop over its step, not two, each with the whole step inlined.
+    """
+    advance_recording(g, p, f, 0, n_steps, n_steps + 1, _NOTHING_TRACKED, _NO_RECORDS)
 
 
 @kernel

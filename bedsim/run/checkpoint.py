@@ -31,13 +31,19 @@ _FLOW = "flow."
 _LOOP = "loop."
 
 
+def _state_items(state):
+    """(name, value) of the arrays and numbers of a Grains or Flow: its state. The
+    switches of the compiled step (``Flow.features``) come from the config, not the run."""
+    return [(name, value) for name, value in state._asdict().items() if not isinstance(value, tuple)]
+
+
 def save_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: Flow, loop: dict[str, Any]) -> None:
     """Write the engine state and ``loop`` (names to numbers or arrays) to ``path`` atomically."""
     target = Path(path)
     arrays: dict[str, np.ndarray] = {}
-    for name, value in grains._asdict().items():
+    for name, value in _state_items(grains):
         arrays[_GRAINS + name] = np.asarray(value)
-    for name, value in flow._asdict().items():
+    for name, value in _state_items(flow):
         arrays[_FLOW + name] = np.asarray(value)
     for name, value in loop.items():
         arrays[_LOOP + name] = np.asarray(value)
@@ -64,7 +70,7 @@ def load_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: Flow) ->
     except (OSError, ValueError, EOFError) as error:
         raise BedsimError(f"checkpoint {source} is not readable: {error}") from None
     for prefix, state in ((_GRAINS, grains), (_FLOW, flow)):
-        for name, value in state._asdict().items():
+        for name, value in _state_items(state):
             key = prefix + name
             if not isinstance(value, np.ndarray):
                 if key not in stored or stored[key].item() != value:

@@ -24,7 +24,7 @@ from bedsim.bed.arrays import BedArrays
 from bedsim.config.run_models import STANDARD_GRAVITY
 from bedsim.engine.contacts import COLLISION_MODEL_CODES
 from bedsim.engine.drag import DRAG_LAW_CODES
-from bedsim.engine.features import Features, make_features
+from bedsim.engine.features import Features, combined, make_features
 from bedsim.engine.flow import Flow, make_flow
 from bedsim.engine.layer import static_bed_layer_velocity
 from bedsim.engine.state import (
@@ -75,7 +75,7 @@ class Scene:
     @property
     def features(self) -> Features:
         """The processes compiled into this scene's step (``engine.features``)."""
-        return self.physics.features
+        return combined(self.physics.features, self.flow.features)
 
 
 def scene_features(config, *, energy_audit: bool = False) -> Features:
@@ -119,6 +119,8 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
     diagnostic).
     """
     fluid = config.fluid
+    if features is None:
+        features = scene_features(config)
     grains_spec = bed_spec.grains
     d50 = grains_spec.d50
     rho_s = grains_spec.density
@@ -157,7 +159,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
         rest_speed=model_rest_speed,
         rest_time=REST_TIME,
         smallest_diameter=float(diameter.min()),
-        features=features if features is not None else scene_features(config),
+        features=features,
     )
     n = diameter.shape[0]
     entrainable = np.ones(n, dtype=bool)
@@ -168,7 +170,8 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
         stress = config.flow.shear_stress_pa(rho_s, d50, fluid.density)
     floor = config.flow.layer_thickness_floor or d50
     flow = make_flow(n, applied_stress=stress, fluid_density=fluid.density, area=lx * ly,
-                     thickness_floor=floor, shelter_length=config.shelter.length, d_max=d_max, entrainable=entrainable)
+                     thickness_floor=floor, shelter_length=config.shelter.length, d_max=d_max, entrainable=entrainable,
+                     features=features)
     prepare(grains, physics, flow)
     tau_star = stress / ((rho_s - fluid.density) * STANDARD_GRAVITY * d50)
     equilibrium = math.nan
