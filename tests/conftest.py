@@ -46,9 +46,10 @@ def small_bed(tmp_path_factory) -> SmallBed:
 
 
 @pytest.fixture(scope="session", autouse=True)
-def compiled_steps():
+def compiled_steps(tmp_path_factory):
     """Under pytest-xdist, the suite's scene steps compiled before any test, each by
     one process only (``warm.py``); in one process, each test compiles what it needs."""
     worker = xdist_worker()
     if worker is not None:
-        compile_share_and_wait(*worker)
+        # the workers' temporary folders share this parent, one per test run
+        compile_share_and_wait(*worker, tmp_path_factory.getbasetemp().parent / "compiled-steps")

@@ -15,7 +15,6 @@ left out of the list is still compiled by the test that needs it, only later.
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -124,10 +123,9 @@ def compile_step(unit) -> None:
     advance_transport(scene.grains, scene.physics, scene.flow, 1)
 
 
-def compile_share_and_wait(worker: int, workers: int, run_id: str) -> None:
+def compile_share_and_wait(worker: int, workers: int, folder: Path) -> None:
     """Compile this process's share, then wait (at most WAIT_LIMIT s) until every other
-    process of the test run ``run_id`` has compiled its own."""
-    folder = Path(tempfile.gettempdir()) / f"bedsim-warm-{run_id}"
+    process has compiled its own; each marks it done in ``folder``, shared by the run."""
     folder.mkdir(exist_ok=True)
     try:
         for unit in share(worker, workers):
@@ -141,10 +139,9 @@ def compile_share_and_wait(worker: int, workers: int, run_id: str) -> None:
         time.sleep(0.5)
 
 
-def xdist_worker() -> tuple[int, int, str] | None:
-    """(this worker, workers, test run id) under pytest-xdist, else None."""
+def xdist_worker() -> tuple[int, int] | None:
+    """(this worker, workers) under pytest-xdist, else None."""
     name = os.environ.get("PYTEST_XDIST_WORKER")
     if not name:
         return None
-    return int(name.removeprefix("gw")), int(os.environ["PYTEST_XDIST_WORKER_COUNT"]), \
-        os.environ.get("PYTEST_XDIST_TESTRUNUID", "run")
+    return int(name.removeprefix("gw")), int(os.environ["PYTEST_XDIST_WORKER_COUNT"])
