@@ -182,3 +182,14 @@ def test_points_and_sensitivities_take_the_main_step_and_the_report_adds_the_ste
     assert "| 0.2 | 1 | " in text and "(reference)" in text
     assert "At τ* = 0.2 the 2 ms step moves φ by" in text
     assert "step study" not in series_report(table([(0.2, 0.5, 8.0, 1, 0.2)]), bed_seed=1).lower()
+
+
+def test_the_step_study_pairs_a_run_only_with_one_that_differs_in_the_step_alone() -> None:
+    # the bed's 2 ms run at Rn 0.7 (a sensitivity run) has no 0.5 ms partner: left out
+    rows = [(0.2, rn, 8.0, seed, phi) for rn, seed, phi in
+            ((0.5, PAPER_SEED, 0.22), (0.7, PAPER_SEED, 0.30), (0.5, 1, 0.21),
+             (0.5, PAPER_SEED, 0.23), (0.5, 1, 0.20))]
+    series = table(rows).assign(time_step=("run", np.array([0.002, 0.002, 0.002, 0.0005, 0.0005])))
+    coarse, finest = step_study(series)
+    assert coarse.change == pytest.approx({PAPER_SEED: -0.01, 1: 0.01})
+    assert coarse.phi_runs == pytest.approx({PAPER_SEED: 0.22, 1: 0.21})

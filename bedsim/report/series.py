@@ -257,7 +257,9 @@ def step_study(series: xr.Dataset, *, restitution: float | None = None,
     rung per step (largest first), each bed's phi set against its own run at the
     smallest step (paired, so that the spread between beds cancels). A rung takes every
     bed run at its step and at the smallest one, so a step run over more beds than the
-    others keeps them all. Empty when the series has no time_step column or one step."""
+    others keeps them all. A run is paired only with a run that differs from it in the
+    step alone: runs of another restitution or shelter length (None: any) make a study
+    of their own. Empty when the series has no time_step column or one step."""
     if "time_step" not in series:
         return []
     rows = select_runs(series, restitution=restitution, shelter_length=shelter_length)
@@ -266,9 +268,12 @@ def step_study(series: xr.Dataset, *, restitution: float | None = None,
     phi = series["phi_mean"].values[rows].astype(float)
     seeds = series["bed_seed"].values[rows]
     wall = series["wall_time_s"].values[rows].astype(float)
+    held = np.column_stack([tau] + [np.round(series[name].values[rows].astype(float), 12)
+                                    for name in ("restitution", "shelter_length") if name in series])
     study: list[StepRung] = []
-    for value in np.unique(tau):
-        at = np.flatnonzero((np.abs(tau - value) <= MATCH) & np.isfinite(phi))
+    for same in np.unique(held, axis=0):
+        value = same[0]
+        at = np.flatnonzero(np.all(np.abs(held - same) <= MATCH, axis=1) & np.isfinite(phi))
         by_step: dict[float, dict[int, tuple[float, float]]] = {}
         for k in at:
             by_step.setdefault(round(float(steps[k]), 12), {})[int(seeds[k])] = (float(phi[k]), float(wall[k]))
