@@ -114,13 +114,10 @@ def compile_step(unit) -> None:
         settle_bed(SettleConfig(bed=_BOX))
         return
     from bedsim.config.run_models import RunConfig
-    from bedsim.engine.transport import advance_transport, mobile_momentum_x
-    from bedsim.run.scene import build_scene
+    from bedsim.sweep.execute import compile_scene
 
     config = RunConfig.model_validate({"bed": _BOX.model_dump(), "flow": {"tau_star": 0.2}})
-    scene = build_scene(config, _lattice_bed(_BOX), _BOX, features=unit)
-    mobile_momentum_x(scene.grains, scene.physics)
-    advance_transport(scene.grains, scene.physics, scene.flow, 1)
+    compile_scene(config, _lattice_bed(_BOX), _BOX, unit)
 
 
 def compile_share_and_wait(worker: int, workers: int, folder: Path) -> None:

@@ -34,24 +34,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from bedsim.atomic import write_text_atomic
+from bedsim.bed.arrays import BedArrays
 from bedsim.config.io import load_config, normalised_toml
+from bedsim.config.models import BedSpec
 from bedsim.config.run_models import BedFileRef, RunConfig
 from bedsim.config.sweep_models import SweepConfig
-from bedsim.engine.transport import (
-    advance_recording,
-    advance_transport,
-    mobile_momentum_x,
-)
+from bedsim.engine.features import Features
+from bedsim.engine.transport import advance_transport, mobile_momentum_x
 from bedsim.errors import BedsimError
 from bedsim.run.bedsource import StoredBed, obtain_bed
-from bedsim.run.loop import TRACK_COLUMNS, run_scene
+from bedsim.run.loop import run_scene
 from bedsim.run.scene import build_scene, scene_features
 from bedsim.sweep.expand import SweptRun, swept_text
 
-__all__ = ["RunOutcome", "run_sweep", "check_sweep_folder", "warm_kernels", "warm_every_scene",
+__all__ = ["RunOutcome", "run_sweep", "check_sweep_folder", "compile_scene", "warm_kernels", "warm_every_scene",
            "longest_first", "SWEEP_FILE", "DASK_MISSING"]
 
 SWEEP_FILE = "sweep.toml"
@@ -111,17 +108,19 @@ def _claim_sweep_folder(sweep: SweepConfig, folder: Path) -> None:
         raise BedsimError(f"cannot write sweep folder {folder}: {error.strerror or error}") from None
 
 
+def compile_scene(config: RunConfig, arrays: BedArrays, spec: BedSpec, features: Features | None = None) -> None:
+    """Compile, or load from the numba cache, every kernel a run of ``config`` calls
+    (its step with ``features``, default the config's), by building its scene over the
+    bed ``arrays`` settled from ``spec`` and advancing it one step. A run that records
+    trajectories calls the same compiled loop (``engine.transport.advance_transport``)."""
+    scene = build_scene(config, arrays, spec, features=features)
+    mobile_momentum_x(scene.grains, scene.physics)
+    advance_transport(scene.grains, scene.physics, scene.flow, 1)
+
+
 def warm_kernels(config: RunConfig, bed: StoredBed) -> None:
-    """Compile, or load from the numba cache, every kernel a run of ``config`` calls,
-    by building its scene over ``bed`` and advancing it one step."""
-    scene = build_scene(config, bed.arrays, bed.spec)
-    g, p, f = scene.grains, scene.physics, scene.flow
-    mobile_momentum_x(g, p)
-    if scene.tracked.size:
-        buffer = np.empty((1, scene.tracked.size, len(TRACK_COLUMNS)))
-        advance_recording(g, p, f, 0, 1, 1, scene.tracked, buffer)
-    else:
-        advance_transport(g, p, f, 1)
+    """``compile_scene`` for a run of ``config`` over the stored ``bed``."""
+    compile_scene(config, bed.arrays, bed.spec)
 
 
 def warm_every_scene(pending: Sequence[SweptRun], bed: StoredBed, warm=warm_kernels) -> int:
