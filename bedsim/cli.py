@@ -378,7 +378,9 @@ def sweep_command(
     spec; the folder is [sweep] out, default runs/sweep-<sweep hash>), which also holds
     sweep.toml. All runs share one stored bed (one per bed seed). A run that finished is not run again and
     an unfinished one resumes from its checkpoint, so a killed sweep run again finishes
-    what is missing. A run that fails is reported with its id on stderr and the others
+    what is missing. A sweep that adds values to the lists of the sweep in its folder extends
+    it, reusing the finished runs; one that holds only some of its runs finishes those;
+    any other is refused. A run that fails is reported with its id on stderr and the others
     go on; the sweep then exits with status 2. Prints the sweep folder (or, with --json,
     {"out", "runs": [{"run_id", "status", ...}]}) on stdout.
     """

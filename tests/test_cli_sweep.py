@@ -1,6 +1,7 @@
 """`bedsim sweep` and `bedsim collect` end to end over the small bed: the dry run, the
 sweep folder, local workers and a dask cluster giving the same table as one process,
-a killed sweep finishing only what is missing, failed runs, and the collected table."""
+a killed sweep finishing only what is missing, a sweep extended with more values,
+failed runs, and the collected table."""
 
 from __future__ import annotations
 
@@ -207,13 +208,15 @@ def test_a_killed_sweep_run_again_finishes_only_the_missing_runs(workdir: Path, 
 
 def test_a_folder_holding_another_sweep_is_refused(workdir: Path, small_bed, reference: Path) -> None:
     before = summaries(reference)
-    (workdir / "other.toml").write_text(sweep_toml(small_bed.path, reference, lists="tau_star = [0.3]"))
-    for extra in ([], ["--dry-run"]):
-        result = invoke("sweep", "other.toml", *extra)
-        assert result.exit_code == 2
-        assert_one_line_error(result.stderr, f"sweep folder {reference} holds another sweep",
-                              str(reference / "sweep.toml"))
-        assert result.stdout == ""
+    overlapping = f"tau_star = [{TAU_STAR[0]}, 0.3]\nrestitution = {list(RESTITUTION)}"
+    for lists in ("tau_star = [0.3]", overlapping):
+        (workdir / "other.toml").write_text(sweep_toml(small_bed.path, reference, lists=lists))
+        for extra in ([], ["--dry-run"]):
+            result = invoke("sweep", "other.toml", *extra)
+            assert result.exit_code == 2
+            assert_one_line_error(result.stderr, f"sweep folder {reference} holds another sweep",
+                                  str(reference / "sweep.toml"))
+            assert result.stdout == ""
     (workdir / "stuff").mkdir()
     (workdir / "stuff" / "notes.txt").write_text("mine\n")
     (workdir / "stuffed.toml").write_text(sweep_toml(small_bed.path, workdir / "stuff"))
@@ -222,6 +225,34 @@ def test_a_folder_holding_another_sweep_is_refused(workdir: Path, small_bed, ref
     assert_one_line_error(stuffed.stderr, "is not empty and holds no sweep.toml")
     assert sorted(p.name for p in (workdir / "stuff").iterdir()) == ["notes.txt"]
     assert summaries(reference) == before
+
+
+def test_a_sweep_with_more_values_extends_the_folder_and_a_part_of_it_finishes_only_its_runs(
+        workdir: Path, small_bed, reference: Path) -> None:
+    copy = workdir / "grown"
+    shutil.copytree(reference, copy)
+    before = summaries(copy)
+    stored = (copy / "sweep.toml").read_text()
+    grown = f"tau_star = {list(TAU_STAR)}\nrestitution = {[*RESTITUTION, 0.9]}"
+    (workdir / "grown.toml").write_text(sweep_toml(small_bed.path, copy, lists=grown))
+    result = invoke("sweep", "grown.toml", "--json")
+    assert_ran(result)
+    statuses = {r["run_id"]: r["status"] for r in json.loads(result.stdout)["runs"]}
+    assert {k for k, status in statuses.items() if status == "reused"} == set(before)
+    assert len([status for status in statuses.values() if status == "done"]) == len(TAU_STAR)
+    now = summaries(copy)
+    assert {k: now[k] for k in before} == before, "a finished run was touched"
+    spec = tomllib.loads((copy / "sweep.toml").read_text())
+    assert spec != tomllib.loads(stored) and spec["sweep"]["restitution"] == [*RESTITUTION, 0.9]
+
+    part = "tau_star = [0.2]\nrestitution = [0.9]"
+    (workdir / "part.toml").write_text(sweep_toml(small_bed.path, copy, lists=part))
+    grown_spec = (copy / "sweep.toml").read_bytes()
+    again = invoke("sweep", "part.toml", "--json")
+    assert_ran(again)
+    assert [r["status"] for r in json.loads(again.stdout)["runs"]] == ["reused"]
+    assert (copy / "sweep.toml").read_bytes() == grown_spec, "a part of the sweep replaced its spec"
+    assert summaries(copy) == now
 
 
 def test_a_failed_run_is_reported_and_the_others_finish(workdir: Path, small_bed, reference: Path) -> None:

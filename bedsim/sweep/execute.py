@@ -5,7 +5,9 @@ Each run goes to <sweep folder>/<run id>/ through ``run_scene(..., resume=True)`
 whose folder holds a summary.json is finished and is not started again, an unfinished
 one continues from its last checkpoint (or starts again if it had none). So a killed
 sweep, run again, finishes only what is missing. The sweep folder holds sweep.toml, the
-normalised sweep spec, and refuses a sweep of another spec.
+normalised sweep spec, and refuses a sweep of another spec; a sweep that adds values to
+its lists extends it (the finished runs are reused), one that holds only some of its
+runs finishes those.
 
 Before any worker starts, the shared bed (one per bed seed) is loaded (settled and
 stored first if it is missing) and, when runs go to other processes, every kernel a
@@ -46,7 +48,7 @@ from bedsim.errors import BedsimError
 from bedsim.run.bedsource import StoredBed, obtain_bed
 from bedsim.run.loop import run_scene
 from bedsim.run.scene import build_scene, scene_features
-from bedsim.sweep.expand import SweptRun, swept_text
+from bedsim.sweep.expand import SweptRun, expand, swept_text
 
 __all__ = ["RunOutcome", "run_sweep", "check_sweep_folder", "compile_scene", "warm_kernels", "warm_every_scene",
            "longest_first", "SWEEP_FILE", "DASK_MISSING"]
@@ -80,29 +82,52 @@ class RunOutcome:
     error: str | None = None
 
 
+def _run_ids(sweep: SweepConfig) -> set[str]:
+    """The ids of the runs of ``sweep``."""
+    return {run.run_id for run in expand(sweep)}
+
+
+def _stored_sweep(folder: Path) -> SweepConfig | None:
+    """The sweep spec stored in ``folder`` (None when it holds none)."""
+    stored = folder / SWEEP_FILE
+    if not stored.exists():
+        return None
+    try:
+        return load_config(stored, SweepConfig)
+    except BedsimError as error:
+        raise BedsimError(f"sweep folder {folder} holds an unreadable {SWEEP_FILE} ({error})") from None
+
+
 def check_sweep_folder(sweep: SweepConfig, folder: Path) -> None:
-    """Refuse a sweep folder that is a file, that holds another sweep (a sweep.toml of
-    another spec), or that holds other files and no sweep.toml."""
+    """Refuse a sweep folder that is a file, that holds another sweep, or that holds
+    other files and no sweep.toml.
+
+    The sweep stored there (its sweep.toml) is another one unless one of the two holds
+    every run of the other: a sweep that adds values to the stored one's lists extends
+    it (``_claim_sweep_folder`` then stores the larger spec), and one whose runs are all
+    among the stored one's finishes only those.
+    """
     if folder.exists() and not folder.is_dir():
         raise BedsimError(f"sweep folder {folder} is a file: give another [sweep] out")
-    stored = folder / SWEEP_FILE
-    if stored.exists():
-        try:
-            other = load_config(stored, SweepConfig)
-        except BedsimError as error:
-            raise BedsimError(f"sweep folder {folder} holds an unreadable {SWEEP_FILE} ({error})") from None
-        if normalised_toml(other.identity()) != normalised_toml(sweep.identity()):
-            raise BedsimError(f"sweep folder {folder} holds another sweep (see {stored}): "
-                              f"give another [sweep] out")
+    other = _stored_sweep(folder)
+    if other is not None:
+        if normalised_toml(other.identity()) == normalised_toml(sweep.identity()):
+            return
+        ours, theirs = _run_ids(sweep), _run_ids(other)
+        if not (ours >= theirs or ours <= theirs):
+            raise BedsimError(f"sweep folder {folder} holds another sweep (see {folder / SWEEP_FILE}): "
+                              f"give another [sweep] out, or a sweep that holds every run of that one")
     elif folder.is_dir() and any(folder.iterdir()):
         raise BedsimError(f"{folder} is not empty and holds no {SWEEP_FILE}: give another [sweep] out")
 
 
 def _claim_sweep_folder(sweep: SweepConfig, folder: Path) -> None:
-    """Create the sweep folder and its sweep.toml (kept as it is when there)."""
+    """Create the sweep folder and its sweep.toml; a sweep.toml there is kept unless
+    ``sweep`` extends it (holds more runs), when ``sweep`` replaces it."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        if not (folder / SWEEP_FILE).exists():
+        other = _stored_sweep(folder)
+        if other is None or _run_ids(sweep) > _run_ids(other):
             write_text_atomic(folder / SWEEP_FILE, normalised_toml(sweep))
     except OSError as error:
         raise BedsimError(f"cannot write sweep folder {folder}: {error.strerror or error}") from None
