@@ -193,3 +193,19 @@ def test_the_step_study_pairs_a_run_only_with_one_that_differs_in_the_step_alone
     coarse, finest = step_study(series)
     assert coarse.change == pytest.approx({PAPER_SEED: -0.01, 1: 0.01})
     assert coarse.phi_runs == pytest.approx({PAPER_SEED: 0.22, 1: 0.21})
+
+
+def test_the_report_bounds_the_step_change_by_students_t_over_the_paired_beds() -> None:
+    changes = {PAPER_SEED: -0.010, 1: 0.004, 2: -0.006, 3: -0.002}  # 2 ms minus 0.5 ms, by bed
+    coarse = {PAPER_SEED: 0.20, 1: 0.23, 2: 0.21, 3: 0.22}
+    rows = [(0.2, seed, 0.002, phi) for seed, phi in coarse.items()]
+    rows += [(0.2, seed, 0.0005, coarse[seed] - changes[seed]) for seed in coarse]
+    rows.append((0.3, PAPER_SEED, 0.002, 0.35))  # so that 2 ms is the series' main step
+    text = series_report(stepped(rows), bed_seed=PAPER_SEED)
+    mean = np.mean(list(changes.values()))
+    half = 3.182446 * np.std(list(changes.values()), ddof=1) / 2.0  # t(0.975, 3) s / sqrt(4)
+    spread = np.std(list(coarse.values()), ddof=1)
+    expected = (f"its 95 % interval (Student's t, 3 degrees of freedom) is {mean - half:+.4f} to "
+                f"{mean + half:+.4f}, up to {max(abs(mean - half), abs(mean + half)) / spread:.2f} "
+                f"of one run's statistical error")
+    assert expected in text

@@ -22,6 +22,8 @@ from bedsim.stats import (
     batch_means,
     equilibrium_start,
     integrated_autocorrelation_time,
+    student_t_central,
+    student_t_quantile,
     summarise_transport,
 )
 
@@ -271,3 +273,34 @@ def test_summary_refuses_nan_phi():
     phi[5] = math.nan
     with pytest.raises(ValueError, match="phi must be finite"):
         summarise_transport(phi, np.arange(100) * 0.05, 0.05)
+
+
+# Student's t: two-sided 95 % and 99 % points, from the printed tables (Fisher & Yates)
+T_TABLE = {1: (12.706, 63.657), 2: (4.303, 9.925), 3: (3.182, 5.841), 5: (2.571, 4.032),
+           8: (2.306, 3.355), 10: (2.228, 3.169), 20: (2.086, 2.845), 30: (2.042, 2.750)}
+
+
+@pytest.mark.parametrize("dof", sorted(T_TABLE))
+def test_the_t_quantile_matches_the_printed_table(dof: int) -> None:
+    for confidence, printed in zip((0.95, 0.99), T_TABLE[dof], strict=True):
+        assert student_t_quantile(confidence, dof) == pytest.approx(printed, abs=6e-4)
+
+
+def test_the_t_distribution_meets_its_closed_forms_and_the_normal_limit() -> None:
+    for t in (0.1, 1.0, 3.0, 40.0):
+        assert student_t_central(t, 1) == pytest.approx(2 / math.pi * math.atan(t), rel=1e-13)  # Cauchy
+        assert student_t_central(t, 2) == pytest.approx(t / math.sqrt(2 + t * t), rel=1e-13)
+    for confidence in (0.5, 0.95):
+        assert student_t_quantile(confidence, 1) == pytest.approx(math.tan(math.pi * confidence / 2), rel=1e-10)
+    z = 1.959964  # N(0, 1), and its first correction in 1 / dof (Cornish-Fisher)
+    for dof in (500, 2000):
+        assert student_t_quantile(0.95, dof) == pytest.approx(z + (z**3 + z) / (4 * dof), abs=2e-5)
+    widths = [student_t_quantile(0.95, dof) for dof in range(1, 40)]
+    assert all(a > b for a, b in zip(widths, widths[1:]))
+    assert student_t_central(0.0, 7) == 0.0 and student_t_central(1e9, 7) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(("confidence", "dof"), [(0.0, 3), (1.0, 3), (0.95, 0), (0.95, 2.5)])
+def test_the_t_quantile_refuses_what_has_none(confidence: float, dof) -> None:
+    with pytest.raises(ValueError):
+        student_t_quantile(confidence, dof)

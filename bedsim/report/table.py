@@ -28,9 +28,13 @@ from bedsim.report.series import (
     step_study,
     transport_threshold,
 )
+from bedsim.stats import student_t_quantile
 from bedsim.textformat import markdown_table
 
-__all__ = ["series_report", "step_section"]
+__all__ = ["series_report", "step_section", "STEP_CONFIDENCE"]
+
+STEP_CONFIDENCE = 0.95
+"""Confidence of the interval given for the step's change of phi over the paired beds."""
 
 SHORT_NAMES = {
     "meyer_peter_mueller_1948": "MPM",
@@ -104,7 +108,8 @@ def step_section(series: xr.Dataset, *, restitution: float | None = None,
     """The step study of ``series`` as a Markdown section (``report.series.step_study``):
     its table and, at each tau*, the main step's change against the finest set beside
     the error of phi's mean across beds and one run's statistical error (the spread
-    of phi between beds) at the main step. None when no tau* was run at two steps."""
+    of phi between beds) at the main step, with the change's 95 % interval (Student's t
+    over the paired beds) against that error. None when no tau* was run at two steps."""
     rungs = step_study(series, restitution=restitution, shelter_length=shelter_length)
     if not rungs:
         return None
@@ -124,6 +129,12 @@ def step_section(series: xr.Dataset, *, restitution: float | None = None,
                           f"its {len(rung.phi_runs)} beds at {1e3 * main:g} ms ({rung.phi_error:.4f}), "
                           f"{abs(rung.change_mean) / rung.phi_spread:.2f} of one run's statistical error "
                           f"(the spread of φ between beds, {rung.phi_spread:.4f})")
+                if len(rung.change) >= 2 and math.isfinite(rung.change_error):
+                    half = student_t_quantile(STEP_CONFIDENCE, len(rung.change) - 1) * rung.change_error
+                    low, high = rung.change_mean - half, rung.change_mean + half
+                    moved += (f"; its {100 * STEP_CONFIDENCE:g} % interval (Student's t, {len(rung.change) - 1} "
+                              f"degrees of freedom) is {low:+.4f} to {high:+.4f}, up to "
+                              f"{max(abs(low), abs(high)) / rung.phi_spread:.2f} of one run's statistical error")
             lines.append(moved + ".")
     lines.append("")
     return "\n".join(lines)
