@@ -394,7 +394,7 @@ def sweep_command(
     if scheduler is not None and workers != 1:
         raise BedsimError("--workers and --scheduler exclude each other: the cluster has its own workers")
     if dry_run:
-        check_sweep_folder(sweep_config, folder)
+        check_sweep_folder(sweep_config, folder, runs)
         for swept_run in runs:
             print(json.dumps({"run_id": swept_run.run_id, "out_dir": str(swept_run.out_dir),
                               **swept_run.swept, "config": normalised_toml(swept_run.config)}))

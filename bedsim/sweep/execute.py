@@ -82,11 +82,6 @@ class RunOutcome:
     error: str | None = None
 
 
-def _run_ids(sweep: SweepConfig) -> set[str]:
-    """The ids of the runs of ``sweep``."""
-    return {run.run_id for run in expand(sweep)}
-
-
 def _stored_sweep(folder: Path) -> SweepConfig | None:
     """The sweep spec stored in ``folder`` (None when it holds none)."""
     stored = folder / SWEEP_FILE
@@ -98,36 +93,39 @@ def _stored_sweep(folder: Path) -> SweepConfig | None:
         raise BedsimError(f"sweep folder {folder} holds an unreadable {SWEEP_FILE} ({error})") from None
 
 
-def check_sweep_folder(sweep: SweepConfig, folder: Path) -> None:
+def check_sweep_folder(sweep: SweepConfig, folder: Path, runs: Sequence[SweptRun] | None = None) -> bool:
     """Refuse a sweep folder that is a file, that holds another sweep, or that holds
-    other files and no sweep.toml.
+    other files and no sweep.toml; return whether ``sweep``'s spec is to be stored
+    there (no sweep.toml yet, or ``sweep`` extends the stored one).
 
     The sweep stored there (its sweep.toml) is another one unless one of the two holds
     every run of the other: a sweep that adds values to the stored one's lists extends
-    it (``_claim_sweep_folder`` then stores the larger spec), and one whose runs are all
-    among the stored one's finishes only those.
+    it, and one whose runs are all among the stored one's finishes only those.
+    runs: ``sweep``'s runs when already expanded.
     """
     if folder.exists() and not folder.is_dir():
         raise BedsimError(f"sweep folder {folder} is a file: give another [sweep] out")
     other = _stored_sweep(folder)
-    if other is not None:
-        if normalised_toml(other.identity()) == normalised_toml(sweep.identity()):
-            return
-        ours, theirs = _run_ids(sweep), _run_ids(other)
-        if not (ours >= theirs or ours <= theirs):
-            raise BedsimError(f"sweep folder {folder} holds another sweep (see {folder / SWEEP_FILE}): "
-                              f"give another [sweep] out, or a sweep that holds every run of that one")
-    elif folder.is_dir() and any(folder.iterdir()):
-        raise BedsimError(f"{folder} is not empty and holds no {SWEEP_FILE}: give another [sweep] out")
+    if other is None:
+        if folder.is_dir() and any(folder.iterdir()):
+            raise BedsimError(f"{folder} is not empty and holds no {SWEEP_FILE}: give another [sweep] out")
+        return True
+    if normalised_toml(other.identity()) == normalised_toml(sweep.identity()):
+        return False
+    ours = {run.run_id for run in (expand(sweep) if runs is None else runs)}
+    theirs = {run.run_id for run in expand(other)}
+    if not (ours >= theirs or ours <= theirs):
+        raise BedsimError(f"sweep folder {folder} holds another sweep (see {folder / SWEEP_FILE}): "
+                          f"give another [sweep] out, or a sweep that holds every run of that one")
+    return ours > theirs
 
 
-def _claim_sweep_folder(sweep: SweepConfig, folder: Path) -> None:
-    """Create the sweep folder and its sweep.toml; a sweep.toml there is kept unless
-    ``sweep`` extends it (holds more runs), when ``sweep`` replaces it."""
+def _claim_sweep_folder(sweep: SweepConfig, folder: Path, store: bool) -> None:
+    """Create the sweep folder and, when ``store`` (``check_sweep_folder``'s answer),
+    write ``sweep``'s spec to its sweep.toml."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        other = _stored_sweep(folder)
-        if other is None or _run_ids(sweep) > _run_ids(other):
+        if store:
             write_text_atomic(folder / SWEEP_FILE, normalised_toml(sweep))
     except OSError as error:
         raise BedsimError(f"cannot write sweep folder {folder}: {error.strerror or error}") from None
@@ -289,7 +287,7 @@ def run_sweep(sweep: SweepConfig, runs: Sequence[SweptRun], *, workers: int = 1,
     A run that fails (BedsimError) is reported as failed; the others go on.
     """
     folder = sweep.folder()
-    check_sweep_folder(sweep, folder)
+    store = check_sweep_folder(sweep, folder, runs)
     total = len(runs)
     outcomes: dict[str, RunOutcome] = {}
 
@@ -316,12 +314,12 @@ def run_sweep(sweep: SweepConfig, runs: Sequence[SweptRun], *, workers: int = 1,
     runs_dir = Path(runs_dir).resolve()
     cwd = str(Path.cwd().resolve())
     if not pending:
-        _claim_sweep_folder(sweep, folder)
+        _claim_sweep_folder(sweep, folder, store)
         return [outcomes[run.run_id] for run in runs]
     client = _dask_client(scheduler) if scheduler is not None else None
     try:
         beds = _obtain_beds(pending, runs_dir, say, bed_progress)
-        _claim_sweep_folder(sweep, folder)
+        _claim_sweep_folder(sweep, folder, store)
         if client is not None or (workers > 1 and len(pending) > 1):
             warm_every_scene(pending, beds[0])
             ordered = longest_first(pending)
