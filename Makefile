@@ -11,15 +11,28 @@ WORKERS ?= 2
 # test processes: most of a fresh suite's time is compiling the scenes' steps, one core each
 TEST_WORKERS ?= 2
 
-.PHONY: setup test bench demo validate clean
+.PHONY: setup lock test bench demo validate clean
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+# the versions in constraints.txt, so that a fresh machine runs what the suite and the
+# published figures were made with
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,plot]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[test,plot]'
 	touch $(STAMP)
+
+# constraints.txt anew: the newest versions pyproject.toml allows, installed into a
+# scratch environment and frozen (then run make test and make bench before committing)
+lock:
+	rm -rf .venv-lock
+	$(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/python -m pip install --quiet --upgrade pip
+	.venv-lock/bin/python -m pip install --quiet '.[test,plot]'
+	{ sed -n '1,2p' constraints.txt; .venv-lock/bin/python -m pip freeze --exclude-editable | grep -v '^bedsim'; } > constraints.new
+	mv constraints.new constraints.txt
+	rm -rf .venv-lock
 
 test: $(STAMP)
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile

@@ -4,4 +4,10 @@ Implements the model of Heald, McEwan & Tait (2004), Phil. Trans. R. Soc. Lond. 
 1973-1986: smooth spheres on a settled periodic bed, moved by a unidirectional flow.
 """
 
+import os
+
+# numba vectorises math with Intel SVML when it finds the library; its results differ
+# in the last bit from the C library's, which settling amplifies into another bed
+os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
+
 __version__ = "0.1.0"

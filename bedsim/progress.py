@@ -1,7 +1,10 @@
-"""A small progress reporter for long commands; it writes to stderr, never stdout.
+"""Progress of long commands on stderr, never stdout: the fraction of the real total,
+the elapsed time and an estimate of the time left.
 
-On a terminal it redraws one line with carriage returns; elsewhere (a log file, a pipe,
-CI) it writes one line each time another ~10 % is done, so logs stay short.
+On a terminal ``rich`` draws and redraws a bar; elsewhere (a log file, a pipe, CI) one
+plain line is written each time another ~10 % is done, so logs stay short and readable
+by a program. The estimate of the time left assumes the rest goes at the mean rate so
+far.
 """
 
 from __future__ import annotations
@@ -10,84 +13,94 @@ import sys
 import time
 from typing import TextIO
 
-__all__ = ["ProgressBar"]
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+__all__ = ["ProgressBar", "format_seconds"]
+
+
+def format_seconds(seconds: float) -> str:
+    """A duration (s) as "42 s", "3 min 05 s" or "1 h 02 min"."""
+    seconds = max(0.0, seconds)
+    if seconds < 60.0:
+        return f"{seconds:.0f} s"
+    if seconds < 3600.0:
+        minutes, rest = divmod(int(round(seconds)), 60)
+        return f"{minutes} min {rest:02d} s"
+    hours, rest = divmod(int(round(seconds)) // 60, 60)
+    return f"{hours} h {rest:02d} min"
 
 
 class ProgressBar:
-    """Callable ``progress(done, total)`` that draws a bar on `stream` (default stderr).
+    """Callable ``progress(done, total)`` reporting on ``stream`` (default stderr).
 
-    label: what is counted ("settling"); unit: the counted thing ("grains");
-    width: characters of the bar on a terminal; min_interval_s: least time between
-    terminal redraws (s); tty: force terminal (True) or line (False) mode, default
-    ``stream.isatty()``.
+    label: what is done ("settling"); unit: the counted thing ("grains"); tty: force
+    terminal (True) or line (False) mode, default ``stream.isatty()``. ``total`` may
+    change between calls when it is an estimate (the final grain count of a
+    depth-targeted settle); a count that falls back starts a new task, e.g. the next of
+    several beds.
     """
 
-    def __init__(
-        self,
-        label: str,
-        unit: str = "",
-        *,
-        stream: TextIO | None = None,
-        width: int = 30,
-        min_interval_s: float = 0.1,
-        tty: bool | None = None,
-    ) -> None:
+    def __init__(self, label: str, unit: str = "", *, stream: TextIO | None = None,
+                 tty: bool | None = None) -> None:
         self.label = label
         self.unit = unit
         self.stream = stream if stream is not None else sys.stderr
-        self.width = width
-        self.min_interval_s = min_interval_s
         if tty is None:
             isatty = getattr(self.stream, "isatty", None)
             tty = bool(isatty()) if callable(isatty) else False
         self.tty = tty
         self.started = time.monotonic()
-        self._last_draw = float("-inf")
         self._last_decile = -1
-        self._drawn = False
         self._last: tuple[int, int] | None = None
+        self._bar: Progress | None = None
+        self._task = None
 
-    def _text(self, done: int, total: int) -> str:
-        """One status line, e.g. "settling [#####.....] 50% 25000/50000 grains 12 s"."""
+    def line(self, done: int, total: int) -> str:
+        """One status line, e.g. "settling: 50% 25000/50000 grains, 12 s, about 12 s left"."""
         fraction = min(max(done / total, 0.0), 1.0) if total > 0 else 1.0
         elapsed = time.monotonic() - self.started
         counted = f"{done}/{total}" + (f" {self.unit}" if self.unit else "")
-        if self.tty:
-            filled = int(round(fraction * self.width))
-            bar = "#" * filled + "." * (self.width - filled)
-            return f"{self.label} [{bar}] {fraction:4.0%} {counted} {elapsed:.0f} s"
-        return f"{self.label}: {fraction:4.0%} {counted} {elapsed:.0f} s"
+        text = f"{self.label}: {fraction:4.0%} {counted}, {format_seconds(elapsed)}"
+        if 0.0 < fraction < 1.0:
+            text += f", about {format_seconds(elapsed * (1.0 - fraction) / fraction)} left"
+        return text
+
+    def _start_bar(self) -> None:
+        console = Console(file=self.stream, force_terminal=True)
+        self._bar = Progress(
+            TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+            MofNCompleteColumn(), TextColumn(self.unit), TimeElapsedColumn(), TextColumn("left"),
+            TimeRemainingColumn(), console=console, transient=False,
+        )
+        self._bar.start()
+        self._task = self._bar.add_task(self.label, total=None)
 
     def __call__(self, done: int, total: int) -> None:
-        """Report that `done` of `total` items are finished; a count that falls back
-        (or a new total) starts a new task on the same bar, e.g. the next of several beds."""
-        if self._last is not None and (done < self._last[0] or total != self._last[1]):
+        """Report that ``done`` of ``total`` items are finished."""
+        restart = self._last is not None and done < self._last[0]
+        if restart:
             self._last_decile = -1
             self.started = time.monotonic()
         self._last = (done, total)
         if self.tty:
-            now = time.monotonic()
-            if now - self._last_draw < self.min_interval_s and done < total:
-                return
-            self._last_draw = now
-            self.stream.write("\r" + self._text(done, total) + "\x1b[K")
-            self.stream.flush()
-            self._drawn = True
+            if self._bar is None:
+                self._start_bar()
+            elif restart:
+                self._bar.reset(self._task)
+            self._bar.update(self._task, completed=done, total=max(total, 1))
             return
-        decile = int(10 * done / total) if total > 0 else 10
+        decile = min(10, int(10 * done / total)) if total > 0 else 10
         if decile > self._last_decile:
             self._last_decile = decile
-            self.stream.write(self._text(done, total) + "\n")
+            self.stream.write(self.line(done, total) + "\n")
             self.stream.flush()
 
     def close(self) -> None:
-        """Finish the terminal line (draw the last state) so later messages start clean."""
-        if self.tty and self._drawn:
-            if self._last is not None:
-                self.stream.write("\r" + self._text(*self._last) + "\x1b[K")
-            self.stream.write("\n")
-            self.stream.flush()
-            self._drawn = False
+        """Stop the terminal bar (its last state stays on screen) so later messages start clean."""
+        if self._bar is not None:
+            self._bar.stop()
+            self._bar = None
 
     def __enter__(self) -> ProgressBar:
         return self

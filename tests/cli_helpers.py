@@ -36,15 +36,22 @@ def start_bedsim(args: list[str], cwd: Path, stderr=subprocess.DEVNULL) -> subpr
                             stdout=subprocess.DEVNULL, stderr=stderr)
 
 
-def kill_when(process: subprocess.Popen, ready: Callable[[], bool], timeout_s: float = 120.0,
-              poll_s: float = 0.02) -> None:
+COLD_START_S = 900.0
+"""Longest wait for a subprocess to reach a point of its work: a cold numba cache
+compiles for minutes on a loaded two-core machine before the first step."""
+
+
+def kill_when(process: subprocess.Popen, ready: Callable[[], bool], timeout_s: float = COLD_START_S,
+              poll_s: float = 0.01) -> None:
     """SIGKILL `process` as soon as ready() holds (or after `timeout_s`), and reap it; a
-    process that ended by itself first is only reaped."""
+    process that ended by itself first is only reaped. The process is stopped (SIGSTOP)
+    the moment ready() is seen, so it cannot run on to its end before the kill lands."""
     deadline = time.monotonic() + timeout_s
     try:
         while not ready() and process.poll() is None and time.monotonic() < deadline:
             time.sleep(poll_s)
     finally:
         if process.poll() is None:
+            os.kill(process.pid, signal.SIGSTOP)
             os.kill(process.pid, signal.SIGKILL)
         process.wait()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 import tomllib
 import types
 from collections.abc import Callable
@@ -167,7 +168,9 @@ def test_settle_writes_the_shared_bed_then_reuses_it(workdir: Path, fake_settle:
     config = load_config("small.toml")
     expected = bed_cache_path(config)
 
+    started = time.perf_counter()
     first = runner.invoke(app, ["settle", "small.toml"])
+    elapsed = time.perf_counter() - started
     assert first.exit_code == 0, first.output
     assert first.stdout.strip() == str(expected)
     assert "settling" in first.stderr and "settled 5 grains" in first.stderr
@@ -182,7 +185,7 @@ def test_settle_writes_the_shared_bed_then_reuses_it(workdir: Path, fake_settle:
     assert record["path"] == str(expected) and record["reused"] is True
     assert record["bed_hash"] == bed_spec_hash(config)
     diagnostics = record["diagnostics"]
-    assert diagnostics.pop("wall_time_s") >= 0.0
+    assert 0.0 < diagnostics.pop("wall_time_s") <= elapsed, "the stored settle's wall time"
     assert diagnostics == {"depth_m": 0.012, "solid_fraction": 0.6}
     assert "reusing" in second.stderr
 

@@ -5,10 +5,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -24,7 +21,7 @@ from bedsim.config.run_models import STANDARD_GRAVITY, RunConfig
 from bedsim.output.timeseries import read_time_series
 from bedsim.output.variables import RUN_VARIABLES
 
-from cli_helpers import assert_one_line_error, kill_when, numba_cache_base, start_bedsim
+from cli_helpers import COLD_START_S, assert_one_line_error, kill_when, start_bedsim
 
 pytestmark = pytest.mark.contract
 
@@ -137,7 +134,9 @@ def test_a_run_writes_its_folder(workdir: Path, small_bed) -> None:
 
 def test_json_prints_the_summary_as_one_object(workdir: Path, small_bed) -> None:
     (workdir / "run.toml").write_text(run_toml(small_bed.path))
+    started = time.perf_counter()
     result = invoke("run", "run.toml", "--json")
+    elapsed = time.perf_counter() - started
     assert_ran(result)
     lines = result.stdout.splitlines()
     assert len(lines) == 1, result.stdout
@@ -149,7 +148,7 @@ def test_json_prints_the_summary_as_one_object(workdir: Path, small_bed) -> None
     config = load_config("run.toml", RunConfig)
     assert record["steps"] == round(DURATION / config.run.time_step)
     assert isinstance(record["collisions"], int) and record["collisions"] > 0
-    assert record["wall_time_s"] > 0.0
+    assert 0.0 < record["wall_time_s"] <= elapsed
     tau_star = shields_number(small_bed, config.fluid.density)
     assert record["tau_star"] == pytest.approx(tau_star, rel=1e-12)
     folder = Path("runs") / spec_hash(config)
@@ -256,23 +255,12 @@ def records_in(path: Path) -> int:
 
 def test_a_killed_run_keeps_the_records_it_wrote(workdir: Path, small_bed) -> None:
     (workdir / "long.toml").write_text(run_toml(small_bed.path, run={"duration": "30"}))
-    env = {**os.environ, "NUMBA_CACHE_DIR": numba_cache_base()}
-    log = (workdir / "stderr.txt").open("w")
-    process = subprocess.Popen([sys.executable, "-m", "bedsim", "run", "long.toml", "--out", "out"],
-                               cwd=workdir, env=env, stdout=subprocess.DEVNULL, stderr=log)
-    path = workdir / "out" / "run.nc"
-    deadline = time.monotonic() + 120.0
-    try:
-        while records_in(path) < 3 and process.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert process.poll() is None, (workdir / "stderr.txt").read_text()
-        assert records_in(path) >= 3, "no 3 records within 120 s"
-    finally:
-        if process.poll() is None:
-            os.kill(process.pid, signal.SIGKILL)
-        process.wait()
-        log.close()
-    assert process.returncode == -signal.SIGKILL
+    with (workdir / "stderr.txt").open("w") as log:
+        process = start_bedsim(["run", "long.toml", "--out", "out"], workdir, stderr=log)
+        path = workdir / "out" / "run.nc"
+        kill_when(process, lambda: records_in(path) >= 3)
+    assert process.returncode == -signal.SIGKILL, (workdir / "stderr.txt").read_text()
+    assert records_in(path) >= 3, f"no 3 records within {COLD_START_S:g} s"
 
     with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as ds:
         assert ds.sizes["time"] >= 3

@@ -2,15 +2,19 @@
 
 import json
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
 import pytest
 
 from bedsim.bed.store import read_bed
+from bedsim.errors import BedFileError
+from cli_helpers import COLD_START_S
 
 pytestmark = pytest.mark.contract
 
@@ -25,7 +29,24 @@ batch_size = 50
 
 
 def bedsim(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "bedsim", *args], cwd=cwd, capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "bedsim", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=COLD_START_S)
+
+
+def first_line_with(stream, text: str, timeout_s: float) -> str:
+    """The first line of ``stream`` holding ``text``, read in a thread so that a process
+    that writes nothing cannot hang the test; "" after ``timeout_s``."""
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in stream], daemon=True).start()
+    deadline = time.monotonic() + timeout_s
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            line = lines.get(timeout=left)
+        except queue.Empty:
+            break
+        if text in line:
+            return line
+    return ""
 
 
 def test_settle_writes_a_bed_that_loads_and_is_reused_from_the_cache(tmp_path):
@@ -46,17 +67,14 @@ def test_a_killed_settle_leaves_no_bed_file(tmp_path):
     (tmp_path / "big.toml").write_text(SMALL.format(n=20000).replace("0.03", "0.12"))
     proc = subprocess.Popen([sys.executable, "-m", "bedsim", "settle", "big.toml", "--out", "bed.nc"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    line = ""
-    while time.time() < deadline and "settling" not in line:
-        line = proc.stderr.readline()
+    line = first_line_with(proc.stderr, "settling", COLD_START_S)
     time.sleep(1.0)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert "settling" in line
+    assert "settling" in line, f"no progress line within {COLD_START_S:g} s"
     assert not (tmp_path / "bed.nc").exists()
     for leftover in tmp_path.iterdir():
         if leftover.suffix == ".nc" or ".tmp" in leftover.name:
-            with pytest.raises(Exception):
+            with pytest.raises(BedFileError):
                 read_bed(leftover)
     assert not (tmp_path / "runs" / "beds").exists() or not any((tmp_path / "runs" / "beds").iterdir())

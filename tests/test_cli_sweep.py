@@ -20,6 +20,7 @@ import xarray as xr
 from cli_helpers import assert_one_line_error, kill_when, start_bedsim
 from typer.testing import CliRunner
 
+from bedsim.bed.store import read_bed
 from bedsim.cli import app
 from bedsim.config.io import spec_hash, validate_config
 from bedsim.config.run_models import RunConfig
@@ -375,4 +376,5 @@ def test_bed_seeds_settle_one_bed_each_and_collect_tells_them_apart(workdir: Pat
     collected = table(workdir / "beds")
     assert list(collected["bed_seed"].values) == [1, 2]
     assert len(set(collected["bed_hash"].values)) == 2
-    assert collected["phi_mean"].values[0] != collected["phi_mean"].values[1], "replicates differ"
+    first, second = (read_bed(path)[0] for path in sorted((workdir / "runs" / "beds").glob("*.nc")))
+    assert not np.array_equal(first.x, second.x), "replicates stand on different beds"

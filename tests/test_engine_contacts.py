@@ -13,10 +13,16 @@ from bedsim.engine.contacts import (
 )
 
 pytestmark = pytest.mark.physics
-rng = np.random.default_rng(7)
 
 
-def random_unit():
+@pytest.fixture
+def rng(request):
+    """A generator of the test's own, seeded from its name: the same draws whichever
+    tests run and however the processes share them."""
+    return np.random.default_rng(list(request.node.name.encode()))
+
+
+def random_unit(rng):
     v = rng.normal(size=3)
     return v / np.linalg.norm(v)
 
@@ -36,11 +42,11 @@ def test_heald2004_matches_printed_equations():
 
 
 @pytest.mark.parametrize("model", [MODEL_HEALD2004, MODEL_NEWTON])
-def test_pair_collisions_never_gain_energy_and_newton_conserves_momentum(model):
+def test_pair_collisions_never_gain_energy_and_newton_conserves_momentum(model, rng):
     for _ in range(2000):
         ma, mb = rng.uniform(0.1, 10.0, size=2)
         ua, ub = rng.normal(size=3), rng.normal(size=3)
-        n = random_unit()
+        n = random_unit(rng)
         rn = rng.uniform(0.0, 1.0)
         before_e = kinetic(ma, ua, mb, ub)
         before_p = ma * ua + mb * ub
@@ -62,17 +68,17 @@ def test_heald2004_elastic_limit_conserves_energy_and_loses_momentum_for_rn_belo
     assert ua[0] + ub[0] == pytest.approx(0.5)  # lab-frame momentum lost, as the paper says
 
 
-def test_plastic_pair_removes_relative_normal_velocity_conserving_momentum():
-    ua, ub, n = np.array([0.3, 0.1, -0.2]), np.array([-0.1, 0.0, 0.05]), random_unit()
+def test_plastic_pair_removes_relative_normal_velocity_conserving_momentum(rng):
+    ua, ub, n = np.array([0.3, 0.1, -0.2]), np.array([-0.1, 0.0, 0.05]), random_unit(rng)
     p0 = 2.0 * ua + 5.0 * ub
     collide_mobile_pair(ua, ub, 2.0, 5.0, n, 0.5, MODEL_HEALD2004, True)
     assert (ua - ub) @ n == pytest.approx(0.0, abs=1e-15)
     assert 2.0 * ua + 5.0 * ub == pytest.approx(p0)
 
 
-def test_static_rebound_is_equation_2_3():
+def test_static_rebound_is_equation_2_3(rng):
     for _ in range(500):
-        u, n, rn = rng.normal(size=3), random_unit(), rng.uniform()
+        u, n, rn = rng.normal(size=3), random_unit(rng), rng.uniform()
         un = u @ n
         v = u.copy()
         collide_with_static(v, n, rn)
@@ -112,7 +118,7 @@ def test_hold_needs_more_force_to_tip_a_deeper_pocket():
     assert tipping_drag(0.3) < tipping_drag(0.6) < tipping_drag(0.9)
 
 
-def test_projection_is_the_nearest_non_approaching_velocity():
+def test_projection_is_the_nearest_non_approaching_velocity(rng):
     normals = pocket_normals()
     for _ in range(300):
         u = rng.normal(size=3)

@@ -10,6 +10,7 @@ in a branch the feature types rule out leaves none.
 from __future__ import annotations
 
 import functools
+import re
 
 import numba
 import numpy as np
@@ -126,6 +127,23 @@ def _general(features):
     return EVERYTHING._replace(coupled_flow=features.coupled_flow)
 
 
+FAST_MATH = re.compile(r"= (?:fadd|fsub|fmul|fdiv|frem|fneg|fcmp|call|select|phi) "
+                       r"(?:fast|reassoc|contract|nnan|ninf|nsz|arcp|afn)\b|@llvm\.fmuladd|@llvm\.fma\.")
+"""What would let LLVM change a floating-point result: fast-math flags, fused multiply-add."""
+
+
+@pytest.mark.parametrize("tables", [TRANSPORT, NO_SHELTER, SALTATION_ONE, SALTATION_SEVERAL],
+                         ids=["transport", "no shelter", "saltation, one grain", "saltation, six grains"])
+def test_a_compiled_step_does_each_operation_as_ieee_754_rounds_it(small_bed, tables):
+    # no fast-math flag and no fused multiply-add anywhere in the step: every operation
+    # rounds as IEEE 754 says, so two compilations of the same source (a specialised step
+    # and the general one, or two CPUs) give the same bits for the operations they share
+    sc = _scene(small_bed, tables)
+    llvm = _fresh_llvm(transport.transport_step, tuple(numba.typeof(a) for a in (sc.grains, sc.physics, sc.flow)))
+    assert " fmul double" in llvm  # the step's arithmetic is in the module looked at
+    assert not FAST_MATH.findall(llvm)
+
+
 @pytest.mark.parametrize("tables, steps", [(TRANSPORT, 150), (NO_SHELTER, 150), (SALTATION_ONE, 500),
                                            (SALTATION_SEVERAL, 500)],
                          ids=["transport", "no shelter", "saltation, one grain", "saltation, six grains"])
@@ -150,5 +168,6 @@ def test_the_benchmark_compares_two_steps_from_one_state(small_bed):
     from bedsim.bench_transport import measure
 
     r = measure("transport", 15.0, 0.02, 0.02, {"path": str(small_bed.path)}, 8.0, "energy_audit")
-    assert r["comparison"] == "energy_audit" and r["variant_ratio"] > 0.0
+    assert r["comparison"] == "energy_audit"
+    assert r["variant_ratio"] == pytest.approx(r["variant_wall_per_step_us"] / r["wall_per_step_us"], rel=1e-9)
     assert r["variant_moving_grains"] == r["moving_grains"]  # the audit changes no grain's path

@@ -2,7 +2,6 @@
 same outcome at every step up to 2 ms, and only a larger step raises the speed."""
 
 import json
-import math
 
 import pytest
 
@@ -40,11 +39,13 @@ def test_the_default_rest_speed_is_three_g_prime_times_two_milliseconds():
 def test_a_slow_contact_is_plastic_and_a_fast_one_rebounds_at_every_step_up_to_2_ms(dt):
     # 0.02 m/s lies between the default rest speed (0.031) and what 3 g' dt alone gives
     # below 1.3 ms (under 0.02): a step-bound threshold would make it an impact there
+    # slow: plastic, solved before the drift where the 1 um gap is within the touching
+    # tolerance (engine.resting), else as a plastic event in the drift
     slow, slow_vz = _contact_outcome(dt, 0.02)
-    assert slow["static_collisions"] >= 1 and slow["plastic_contacts"] >= 1
+    assert slow["enduring_contacts"] == 1 or slow["plastic_contacts"] == 1
     assert slow["depositions"] == 1 and slow_vz == 0.0  # at rest on top of its support
     fast, fast_vz = _contact_outcome(dt, 0.05)
-    assert fast["static_collisions"] == 1 and fast["plastic_contacts"] == 0
+    assert fast["static_collisions"] == 1 and fast["plastic_contacts"] == fast["enduring_contacts"] == 0
     assert fast_vz > 0.0  # on its way up after the rebound
 
 
@@ -74,11 +75,16 @@ def test_a_rest_speed_from_the_config_is_used_as_given(small_bed):
     assert built.physics.plastic_speed == 0.05 and not built.rest_speed_raised
 
 
-@pytest.mark.parametrize("bad", [0.0, -0.01, 2.0, math.nan])
-def test_a_rest_speed_outside_its_range_is_refused_in_one_line(small_bed, bad):
-    with pytest.raises(Exception) as refused:
-        RunConfig.model_validate({"bed": {"path": str(small_bed.path)}, "collisions": {"rest_speed": bad}})
-    assert "rest_speed" in str(refused.value)
+@pytest.mark.parametrize("bad", ["0.0", "-0.01", "2.0", "nan", "inf"])
+def test_a_rest_speed_outside_its_range_is_refused_in_one_line(small_bed, tmp_path, bad):
+    from bedsim.config.io import load_config
+
+    path = tmp_path / "bad.toml"
+    path.write_text(f'[bed]\npath = "{small_bed.path}"\n[collisions]\nrest_speed = {bad}\n')
+    with pytest.raises(ConfigError) as refused:
+        load_config(path, RunConfig)
+    message = str(refused.value)
+    assert "\n" not in message and str(path) in message and "collisions.rest_speed" in message
 
 
 def test_the_run_summary_records_the_rest_speed(small_bed, tmp_path):

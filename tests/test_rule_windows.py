@@ -1,11 +1,13 @@
 """The jam rule counts in rule windows of about REST_TIME (2 ms), so that it acts the
-same in time at every step and a smaller step does not jam grains sooner; the halt
-after too many events stays a bound on one step's work."""
+same in time at every step and a smaller step does not jam grains sooner; a resting
+contact costs no event at any step, so the cap on one step's events never halts it."""
 
 import pytest
 
+from bedsim.engine.contacts import MODEL_HEALD2004
+from bedsim.engine.drag import DRAG_CLIFT_GAUVIN
 from bedsim.engine.drift import STUCK_WINDOWS
-from bedsim.engine.state import REST_TIME, counters_dict
+from bedsim.engine.state import REST_TIME, counters_dict, make_physics
 from bedsim.engine.step import step
 
 from engine_helpers import physics, scene
@@ -30,48 +32,54 @@ def test_without_a_rest_time_a_window_is_one_step():
 def _grain_sliding_on_the_plane(layer_velocity=0.3):
     """A 4 mm grain resting on the plane z = 0 under a flow of ``layer_velocity`` (m/s):
     the plane cannot hold it against the drag, and every step's half-kick of weight
-    presses it onto the plane again (one contact event per step)."""
+    presses it onto the plane again."""
     g = scene([(0.02, 0.02, 0.0)], [0.004], [True])
     g.layer_velocity[0] = layer_velocity
     return g
 
 
+def _still_grain(dt):
+    """A 4 mm grain in open water, barely heavier than it (s - 1 = 1e-9): it sinks about
+    1e-11 m in a rule window, far below STUCK_MOTION d (4e-7 m), and touches nothing
+    that could hold it, so it is stuck in every window and only the jam rule can bring
+    it to rest. Returns the grains and the engine parameters at step ``dt``."""
+    g = scene([(0.02, 0.02, 0.02)], [0.004], [True])
+    p = make_physics(time_step=dt, restitution=0.5, collision_model=MODEL_HEALD2004, drag_law=DRAG_CLIFT_GAUVIN,
+                     grain_density=1000.000001, fluid_density=1000.0, viscosity=1e-6, rest_time=REST_TIME)
+    return g, p
+
+
 @pytest.mark.parametrize("dt", [2e-3, 1e-3, 5e-4])
 def test_a_stuck_grain_is_jammed_after_the_same_time_at_every_step(dt):
-    # max_events = 0 halts the grain at its every contact, so it is stuck in every
-    # window and never held: only the jam rule brings it to rest, after STUCK_WINDOWS
-    # windows. Counted in steps, it would come to rest after 0.25 s at 0.5 ms.
-    g = _grain_sliding_on_the_plane()
-    p = physics(dt=dt, rest_time=REST_TIME, max_events=0)
+    # counted in steps, it would come to rest after 0.25 s at 0.5 ms
+    g, p = _still_grain(dt)
     steps = 0
     while g.n_mobile[0] and steps * dt < 2.0 * JAM_TIME:
         step(g, p)
         steps += 1
-    counts = counters_dict(g)
-    assert counts["jammed_deposits"] == 1 and counts["event_cap_hits"] >= steps
+    assert counters_dict(g)["jammed_deposits"] == 1
     assert steps * dt == pytest.approx(JAM_TIME, abs=1e-9)
 
 
-@pytest.mark.parametrize("dt", [2e-3, 5e-4, 1.25e-4])
-def test_a_resting_contact_each_step_is_never_halted_at_any_step(dt):
-    # a grain on the plane has a contact every step, so its events in 2 ms grow as
-    # 1/dt (16 at 0.125 ms); the cap counts per step, and a cap of 3 never halts it
-    g = _grain_sliding_on_the_plane()
-    p = physics(dt=dt, rest_time=REST_TIME, max_events=3)
-    for _ in range(round(0.05 / dt)):
-        step(g, p)
-    counts = counters_dict(g)
-    assert counts["plane_collisions"] >= round(0.05 / dt)
-    assert counts["event_cap_hits"] == 0
-
-
 @pytest.mark.parametrize("dt", [2e-3, 5e-4])
-def test_a_halted_grain_is_stuck_for_one_count_a_window_not_a_step(dt):
-    # halted at its every contact (max_events = 0), the grain's stuck count grows by one
-    # a window (2 ms) at every step
-    g = _grain_sliding_on_the_plane()
-    p = physics(dt=dt, rest_time=REST_TIME, max_events=0)
+def test_a_stuck_grain_counts_one_a_window_not_a_step(dt):
+    g, p = _still_grain(dt)
     windows = 50
     for _ in range(windows * p.window_steps):
         step(g, p)
     assert g.stuck[0] == windows
+
+
+@pytest.mark.parametrize("dt", [2e-3, 5e-4, 1.25e-4])
+def test_a_resting_contact_costs_no_event_at_any_step(dt):
+    # the plane's contact is solved before each drift (engine.resting), one contact a
+    # step: no event, so a cap of no event at all never halts the sliding grain
+    g = _grain_sliding_on_the_plane()
+    p = physics(dt=dt, rest_time=REST_TIME, max_events=0)
+    steps = round(0.05 / dt)
+    for _ in range(steps):
+        step(g, p)
+    counts = counters_dict(g)
+    assert counts["enduring_contacts"] == steps
+    assert counts["plane_collisions"] == counts["event_cap_hits"] == 0
+    assert g.pos[0, 2] == 0.0 and g.vel[0, 0] > 0.05  # on the plane, carried by the flow

@@ -12,12 +12,23 @@ pytestmark = pytest.mark.physics
 
 SMALL = {"bed": {"grain_count": 400, "length_x": 0.04, "length_y": 0.04, "seed": 5,
                  "settling": {"batch_size": 60}}}
+SEEDS = (5, 6, 7)
+"""Three beds of the SMALL spec: invariants hold on each, statistics over all three."""
+
+
+def _settled(seed: int):
+    config = SettleConfig.model_validate({**SMALL, "bed": {**SMALL["bed"], "seed": seed}})
+    return config, *settle_bed(config)
 
 
 @pytest.fixture(scope="module")
-def small_bed():
-    config = SettleConfig.model_validate(SMALL)
-    return config, *settle_bed(config)
+def beds():
+    return [_settled(seed) for seed in SEEDS]
+
+
+@pytest.fixture(params=range(len(SEEDS)), ids=[f"seed {seed}" for seed in SEEDS])
+def small_bed(request, beds):
+    return beds[request.param]
 
 
 def test_every_grain_rests_held_by_touching_supports(small_bed):
@@ -57,20 +68,28 @@ def test_surface_flags_follow_the_supports(small_bed):
             if s >= 0 and bed.z[s] < bed.z[i]:
                 carried[s] += 1
     assert np.array_equal(bed.surface, carried == 0)
-    # the highest grains are surface grains; the foundation on the plane is buried
     order = np.argsort(bed.z)
     assert bed.surface[order[-1]]  # nothing can rest on the grain with the highest centre
-    assert bed.surface[order[-len(order) // 20:]].mean() > 0.7
-    on_plane = np.any(bed.supports == SUPPORT_PLANE, axis=1)
-    assert on_plane.sum() > 10 and bed.surface[on_plane].mean() < 0.5
 
 
-def test_same_seed_gives_identical_arrays(small_bed):
-    config, bed, _ = small_bed
+def test_the_highest_grains_are_mostly_surface_grains_and_the_foundation_is_buried(beds):
+    # over three beds: of the highest 5 % (20 a bed), 65-90 % are surface grains on
+    # seeds 1-10; of the grains on the plane, 3-10 %
+    top, on_plane = [], []
+    for _, bed, _ in beds:
+        order = np.argsort(bed.z)
+        top.extend(bed.surface[order[-len(order) // 20:]])
+        on_plane.extend(bed.surface[np.any(bed.supports == SUPPORT_PLANE, axis=1)])
+    assert np.mean(top) > 0.55
+    assert len(on_plane) > 30 * len(beds) and np.mean(on_plane) < 0.3
+
+
+def test_same_seed_gives_identical_arrays(beds):
+    config, bed, _ = beds[0]
     again, _ = settle_bed(config)
     for name in ("x", "y", "z", "diameter", "state", "supports", "surface"):
         assert np.array_equal(getattr(bed, name), getattr(again, name)), name
-    other, _ = settle_bed(SettleConfig.model_validate({**SMALL, "bed": {**SMALL["bed"], "seed": 6}}))
+    other = beds[1][1]
     assert not np.array_equal(bed.x, other.x)
 
 

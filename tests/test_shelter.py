@@ -52,6 +52,18 @@ def test_wakes_reach_across_the_periodic_seam():
     assert e[1] == pytest.approx(0.5)  # and across the y seam, 0.8 mm off axis (cone radius 1 mm)
 
 
+def test_a_wake_longer_than_the_box_shelters_each_grain_once():
+    # a 16 mm box under 8 d wakes of 4 mm grains, 32 mm long. A's wake reaches B
+    # (xi = 4 mm), and through the seam B again (20 mm) and A's own place (16 mm); it is
+    # cut at one period, so B is sheltered once and A not by itself. A lies 12 mm
+    # behind B, inside B's wake.
+    length = 0.5 * WAKE
+    xi = 0.125 * WAKE
+    e, _ = exposures([(0.004, 0.008, 0.01), (0.004 + xi, 0.008, 0.01)], [D, D], length=length)
+    assert e[1] == pytest.approx(xi / WAKE)  # not also (xi + length) / WAKE
+    assert e[0] == pytest.approx((length - xi) / WAKE)  # not also length / WAKE, from itself
+
+
 @pytest.mark.parametrize("shelter_length", [0.0, 4.0, 8.0, 16.0, 32.0])
 def test_cell_grid_exposure_equals_the_all_pairs_product(shelter_length):
     rng = np.random.default_rng(2)

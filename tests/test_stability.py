@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from typer.testing import CliRunner
 
@@ -18,9 +20,17 @@ def test_stability_case_passes(case):
     result = run_case(case)
     assert result.passed, result.failures
     assert result.figures["max_overlap"] <= stability.OVERLAP_LIMIT
-    assert result.figures["sub_steps"] == 0.0
     # the engine raises the rest speed to 3 g' dt only where the step exceeds 2 ms
     assert result.figures["rest_speed_raised"] == (result.figures["time_step"] > REST_TIME)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("name", ["baseline", "long wakes", "tau* = 1.5", "Rn = 1"])
+def test_the_cases_pass_on_other_beds_of_their_spec(name, seed):
+    # the checks are invariants: they hold on any bed the case's spec can settle to
+    case = next(c for c in CASES if c.name == name)
+    result = run_case(dataclasses.replace(case, bed={**case.bed, "seed": seed}))
+    assert result.passed, result.failures
 
 
 def test_the_check_fails_loudly(monkeypatch):

@@ -17,7 +17,7 @@ from bedsim.engine.flow import make_flow
 from bedsim.engine.shelter import exposure_brute_force
 from bedsim.engine.state import MOBILE, STATIC, counters_dict
 from bedsim.engine.surface import streamwise_hold_range
-from bedsim.engine.transport import advance_transport, mobile_momentum_x, prepare
+from bedsim.engine.transport import advance_transport, mobile_momentum_x, prepare, process_changed
 from bedsim.run.scene import build_scene
 from tests.engine_helpers import WATER, physics, pocket_of_three, scene
 
@@ -95,6 +95,9 @@ def test_incremental_exposure_equals_the_all_pairs_product(transported):
 def test_surface_list_holds_exactly_the_grains_nothing_rests_on_or_lies_over(transported):
     sc, _, _ = transported
     g, f = sc.grains, sc.flow
+    # grains entrained in a step are booked at the start of the next (process_changed):
+    # book those of the last step, so that the list is checked as every step sees it
+    process_changed(g, sc.physics, f)
     lx, ly = g.geometry[3], g.geometry[4]
     static = np.flatnonzero(g.state == STATIC)
     expected = np.zeros(g.state.size, dtype=bool)

@@ -53,7 +53,10 @@ def sample_diameters(grains, count, rng):
     """Diameters (m), float64 (count,), from the truncated log-normal of ``grains``.
 
     Inverse transform: u ~ U(F(d_min), F(d_max)), d = d50 sigma_g^z(u), with F the
-    log-normal CDF of median d50 and geometric standard deviation sigma_g.
+    log-normal CDF of median d50 and geometric standard deviation sigma_g. Every
+    transcendental is the C library's scalar one (``math``, ``statistics``): numpy's
+    array exp dispatches on the CPU (AVX-512 machines use SVML, others the C library)
+    and differs in the last bit, which settling amplifies into another bed.
     """
     if grains.sigma_g == 1.0:
         return np.full(count, grains.d50)
@@ -64,7 +67,8 @@ def sample_diameters(grains, count, rng):
     u = lo + (hi - lo) * rng.random(count)
     u = np.clip(u, 1e-300, 1.0 - 1e-16)
     z = np.array([unit.inv_cdf(v) for v in u])
-    return np.clip(grains.d50 * np.exp(ln_sigma * z), grains.d_min, grains.d_max)
+    scale = np.array([math.exp(ln_sigma * v) for v in z])
+    return np.clip(grains.d50 * scale, grains.d_min, grains.d_max)
 
 
 def expected_grain_volume(grains):
@@ -80,13 +84,16 @@ def release_batch_size(bed) -> int:
 
 
 def settle_bed(
-    config: SettleConfig, progress: Callable[[int, int], None] | None = None
+    config: SettleConfig, progress: Callable[[int, int], None] | None = None, *, histogram: list | None = None
 ) -> tuple[BedArrays, dict[str, float]]:
     """Settle the bed of ``config`` and return its arrays and diagnostics.
 
-    progress(n_at_rest, n_total) is called as grains come to rest. Diagnostics: see
+    progress(n_at_rest, n_expected) is called as grains come to rest; n_expected is the
+    grain count, or for a depth-targeted bed an estimate of the final count that is
+    refined as the bed grows. Diagnostics: see
     ``bedsim.bed.diagnostics.bed_diagnostics``, plus simulated_time_s, wall_time_s,
-    steps and the engine's event counters.
+    steps and the engine's event counters. ``histogram``, when given, is extended with the
+    counts of moving grain-steps by events in the step (``engine.state.event_bin_labels``).
     """
     started = time.perf_counter()
     bed, fluid = config.bed, config.fluid
@@ -100,6 +107,9 @@ def settle_bed(
     else:
         target_depth = bed.depth
         n_total = int(math.ceil(1.3 * target_depth * area * 0.66 / mean_volume)) + release_batch_size(bed)
+    # the final grain count, for progress: exact for a grain count; for a depth, first from
+    # a solid fraction of 0.6, then from the depth each batch at rest has reached
+    expected_total = n_total if target_depth is None else int(math.ceil(target_depth * area * 0.6 / mean_volume))
     diameters = sample_diameters(bed.grains, n_total, rng)
     batch = min(release_batch_size(bed), n_total)
     slab = max(2.0 * bed.grains.d_max, batch * mean_volume / (area * RELEASE_SOLID_FRACTION))
@@ -134,6 +144,8 @@ def settle_bed(
             depth, _, _ = bed_depth(grains.pos[settled, 2], grains.diameter[settled], area, d_max)
             if depth >= target_depth:
                 more = False
+            elif depth > 2.0 * d_max:
+                expected_total = max(released, int(math.ceil(released * target_depth / depth)))
         stalling = batch_steps > partial_after_steps
         if more and n_mobile <= batch // 4:
             in_play = grains.in_play
@@ -158,10 +170,12 @@ def settle_bed(
         if batch_steps > max_batch_steps:
             raise BedsimError(
                 f"settling stalled: {int(grains.n_mobile[0])} grains still moving after "
-                f"{MAX_SETTLE_TIME_PER_BATCH:g} s of simulated time in one batch"
+                f"{MAX_SETTLE_TIME_PER_BATCH:g} s of simulated time in one batch of {batch} "
+                f"(bed.settling.batch_size); a smaller batch or a larger box settles in shallower layers"
             )
         if progress is not None:
-            progress(released - int(grains.n_mobile[0]), n_total if target_depth is None else released)
+            at_rest = released - int(grains.n_mobile[0])
+            progress(at_rest, max(expected_total, at_rest))
     n = released
     pos = grains.pos[:n].copy()
     pos[:, 0] %= lx
@@ -184,6 +198,8 @@ def settle_bed(
     for name, value in counters_dict(grains).items():
         if name != "steps":
             diagnostics[f"events_{name}"] = value
+    if histogram is not None:
+        histogram.extend(int(c) for c in grains.event_histogram)
     if progress is not None:
         progress(n, n)
     return arrays, diagnostics

@@ -8,7 +8,7 @@ import numpy as np
 
 from bedsim.engine.cells import fill_grid, make_grid, pairs_within
 from bedsim.engine.contacts import is_held
-from bedsim.engine.drift import minimum_image
+from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jit import kernel
 from bedsim.engine.state import PLANE
 
@@ -77,7 +77,7 @@ def slab_solid_volume(z, radius, bottom, top):
     """Volume (m^3) of each sphere (centre height z, radius, m) inside bottom <= z' <= top (m)."""
     lo = np.clip(bottom - z, -radius, radius)
     hi = np.clip(top - z, -radius, radius)
-    cap = lambda u: radius * radius * u - u**3 / 3.0  # noqa: E731
+    cap = lambda u: radius * radius * u - u * u * u / 3.0  # noqa: E731  (no array pow: see state.make_grains)
     return np.pi * (cap(hi) - cap(lo))
 
 

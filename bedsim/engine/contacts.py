@@ -16,6 +16,11 @@ MODEL_HEALD2004 = 0
 MODEL_NEWTON = 1
 COLLISION_MODEL_CODES = {"heald2004": MODEL_HEALD2004, "newton": MODEL_NEWTON}
 
+MAX_CONTACTS = 16
+"""Most contacts of one grain that a contact rule looks at (1)."""
+ENERGY_TOLERANCE = 1e-12
+"""Relative round-off allowed before a collision counts as gaining kinetic energy (1)."""
+
 
 @kernel
 def collide_mobile_pair(ua, ub, ma, mb, n, restitution, model, plastic):

@@ -21,6 +21,8 @@ import numpy as np
 
 from bedsim.engine.cells import cell_coordinates, cell_insert, cell_remove, neighbour_cells
 from bedsim.engine.contacts import (
+    ENERGY_TOLERANCE,
+    MAX_CONTACTS,
     collide_mobile_pair,
     collide_with_static,
     impact_on_static,
@@ -28,8 +30,10 @@ from bedsim.engine.contacts import (
     project_to_contacts,
 )
 from bedsim.engine.drag import drag_acceleration_factor
+from bedsim.engine.geometry import advance_grain, contact_time, minimum_image
 from bedsim.engine.event_queue import queue_clear, queue_remove, queue_set, queue_top
 from bedsim.engine.jit import kernel
+from bedsim.engine.resting import MAX_GROUP, gather_group, solve_group
 from bedsim.engine.state import (
     C_CELL_CROSSINGS,
     C_DEPOSITIONS,
@@ -54,63 +58,11 @@ from bedsim.engine.state import (
     STATIC,
 )
 
-MAX_CONTACTS = 16
-
-
-@kernel
-def advance_grain(g, i, t):
-    """Move grain ``i`` along its straight drift line to time ``t`` within the step (s)."""
-    h = t - g.t_local[i]
-    if h != 0.0:
-        g.pos[i, 0] += g.vel[i, 0] * h
-        g.pos[i, 1] += g.vel[i, 1] * h
-        g.pos[i, 2] += g.vel[i, 2] * h
-    g.t_local[i] = t
-
-
-@kernel
-def contact_time(rx, ry, rz, wx, wy, wz, sigma, epsilon):
-    """Time (s) until two spheres touch, or inf.
-
-    r: B's centre minus A's (m); w: B's velocity minus A's (m/s); sigma: sum of radii
-    (m). Touching or overlapping spheres that approach collide at once (0); spheres
-    that separate, or approach slower than ``epsilon`` (m/s), never.
-    """
-    b = rx * wx + ry * wy + rz * wz
-    if b >= 0.0:
-        return np.inf
-    rr = rx * rx + ry * ry + rz * rz
-    c = rr - sigma * sigma
-    if c <= 0.0:
-        if -b > epsilon * math.sqrt(rr):
-            return 0.0
-        return np.inf
-    ww = wx * wx + wy * wy + wz * wz
-    disc = b * b - ww * c
-    if disc <= 0.0:
-        return np.inf
-    return c / (-b + math.sqrt(disc))
-
-
-ENERGY_TOLERANCE = 1e-12
-"""Relative round-off allowed before a collision counts as gaining kinetic energy (1)."""
-
-
 @kernel
 def pair_energy(g, i, j):
     """Twice the kinetic energy of grains i and j (kg m^2/s^2)."""
     return (g.mass[i] * (g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2)
             + g.mass[j] * (g.vel[j, 0] ** 2 + g.vel[j, 1] ** 2 + g.vel[j, 2] ** 2))
-
-
-@kernel
-def minimum_image(d, length):
-    """Shortest periodic separation (m) for a raw separation ``d`` in a period ``length``."""
-    if d > 0.5 * length:
-        return d - length
-    if d < -0.5 * length:
-        return d + length
-    return d
 
 
 @kernel
@@ -299,10 +251,22 @@ def deposit(g, p, i, owners, chosen):
 
 
 @kernel
+def note_events(g, i):
+    """Count grain ``i``'s events of this step in g.event_histogram (``state.N_EVENT_BINS``)."""
+    n = g.events_in_step[i]
+    b = 0
+    while n > 0 and b < g.event_histogram.size - 1:
+        n >>= 1
+        b += 1
+    g.event_histogram[b] += 1
+
+
+@kernel
 def deposit_during_drift(g, p, i, owners, chosen, now):
     """``deposit`` inside a drift at time ``now`` (s): the moving grains around ``i``
     predicted their events while it moved, and one of them may now reach it sooner
     than its own next event, so each of them looks again."""
+    note_events(g, i)
     deposit(g, p, i, owners, chosen)
     repredict_around(g, p, i, now)
 
@@ -324,19 +288,50 @@ def repredict_around(g, p, i, now):
 
 
 @kernel
+def plastic_group(g, p, i, now):
+    """A plastic contact of grain ``i`` at ``now`` (s): with p.features.mobile_collisions,
+    the slow contacts of the moving grains touching it, directly or through one another,
+    are solved together (``resting.solve_group``) and the members whose velocity
+    changed, other than i, look again for their next event. Returns the size of the
+    group; a group of 1 (i alone) is left to the caller."""
+    if p.features.mobile_collisions is None:
+        advance_grain(g, i, now)
+        return 1
+    members = np.empty(MAX_GROUP, dtype=np.int64)
+    size = gather_group(g, p, i, now, members, g.scratch_flags, np.inf)
+    if size == 1:
+        g.scratch_flags[i] = False
+        return 1
+    changed = solve_group(g, p, members, size)
+    for k in range(changed):
+        j = members[k]
+        if j != i:
+            predict(g, p, j, now)
+            queue_set(g.heap, g.heap_where, g.heap_size, g.ev_time, j)
+    return size
+
+
+@kernel
 def resting_contact(g, p, i, now):
     """Plastic contact of grain ``i`` with the bed: remove every approach to the static
-    grains and plane it touches, then deposit it if it is slow and held.
+    grains and plane it touches (together with the moving grains touching it,
+    ``plastic_group``), then deposit it if it is slow and held.
 
     Returns True when the grain deposited.
     """
+    g.counters[C_PLASTIC_CONTACTS] += 1
+    if plastic_group(g, p, i, now) == 1:
+        # alone: the exact projection onto its contacts with the bed
+        normals_alone = np.empty((MAX_CONTACTS, 3))
+        owners_alone = np.empty(MAX_CONTACTS, dtype=np.int64)
+        m = static_contacts(g, p, i, normals_alone, owners_alone)
+        before = g.vel[i, 0]
+        project_to_contacts(g.vel[i], normals_alone, m)
+        g.momentum[M_COLLISION_LOSS] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
+    speed = math.sqrt(g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2)
     normals = np.empty((MAX_CONTACTS, 3))
     owners = np.empty(MAX_CONTACTS, dtype=np.int64)
     m = static_contacts(g, p, i, normals, owners)
-    before = g.vel[i, 0]
-    speed = project_to_contacts(g.vel[i], normals, m)
-    g.momentum[M_COLLISION_LOSS] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
-    g.counters[C_PLASTIC_CONTACTS] += 1
     if speed <= p.rest_speed and m > 0:
         force = np.empty(3)
         hold_force(g, p, i, force)
@@ -521,7 +516,6 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     return True
 
 
-MAX_CLUSTER = 512
 STUCK_WINDOWS = 500
 """Consecutive rule windows (p.window_steps steps, about REST_TIME: 1 s in all) in
 which every grain of a slow group is stuck (halted, or moved less than STUCK_MOTION of
@@ -560,7 +554,7 @@ def deposit_slow_clusters(g, p, members):
     A slow grain pressed between static grains and other slow moving grains may not be
     held by the static ones alone, nor may its neighbours, so no grain of the group
     would ever deposit on its own. For each group of touching slow moving grains (at
-    most MAX_CLUSTER), the members that cannot be held against their own submerged
+    most MAX_GROUP), the members that cannot be held against their own submerged
     weight and drag by the static grains, the plane and the other remaining members
     they touch are struck off, repeatedly, until every remaining member is held; those
     come to rest together. The lowest remaining member always rests on static grains
@@ -576,13 +570,11 @@ def deposit_slow_clusters(g, p, members):
     exit. Returns the number of grains deposited.
     """
     n_mob = g.n_mobile[0]
-    cluster = np.empty(MAX_CLUSTER, dtype=np.int64)
+    cluster = np.empty(MAX_GROUP, dtype=np.int64)
     normals = np.empty((MAX_CONTACTS, 3))
     owners = np.empty(MAX_CONTACTS, dtype=np.int64)
     chosen = np.empty(3, dtype=np.int64)
     force = np.empty(3)
-    nb = np.empty(27, dtype=np.int64)
-    lx, ly = g.geometry[3], g.geometry[4]
     rest2 = p.rest_speed * p.rest_speed
     deposited = 0
     # events_in_step doubles as the "seen in this sweep" mark (reset at the next drift)
@@ -593,32 +585,8 @@ def deposit_slow_clusters(g, p, members):
         v = g.vel[seed]
         if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > rest2:
             continue
-        # np.int64 and np.bool_, not literals: numba would first type the calls below
-        # with a literal's own type, and compile deposit_members once more for each
-        size = np.int64(1)
-        cluster[0] = seed
-        members[seed] = True
-        q = 0
-        while q < size:
-            i = cluster[q]
-            q += 1
-            nc = neighbour_cells(g.cell[i], g.dims, nb)
-            for c in range(nc):
-                j = g.head[nb[c]]
-                while j >= 0:
-                    if g.state[j] == MOBILE and not members[j] and size < MAX_CLUSTER:
-                        w = g.vel[j]
-                        if w[0] * w[0] + w[1] * w[1] + w[2] * w[2] <= rest2:
-                            rx = minimum_image(g.pos[i, 0] - g.pos[j, 0], lx)
-                            ry = minimum_image(g.pos[i, 1] - g.pos[j, 1], ly)
-                            rz = g.pos[i, 2] - g.pos[j, 2]
-                            sigma = 0.5 * (g.diameter[i] + g.diameter[j])
-                            gap = min(p.contact_gap, p.contact_gap_relative * sigma)
-                            if math.sqrt(rx * rx + ry * ry + rz * rz) - sigma <= gap:
-                                cluster[size] = j
-                                members[j] = True
-                                size += 1
-                    j = g.nxt[j]
+        # drift's end: every moving grain is at t_local = 0
+        size = gather_group(g, p, seed, 0.0, cluster, members, rest2)
         for q in range(size):
             g.events_in_step[cluster[q]] = -1
         jammed = np.bool_(True)
@@ -722,14 +690,18 @@ def drift(g, p, duration):
                 rel = (g.vel[i, 0] - g.vel[j, 0]) * n[0] + (g.vel[i, 1] - g.vel[j, 1]) * n[1] + (
                     g.vel[i, 2] - g.vel[j, 2]
                 ) * n[2]
-                before = pair_energy(g, i, j) if p.features.energy_audit is not None else 0.0
-                gained = collide_mobile_pair(
-                    g.vel[i], g.vel[j], g.mass[i], g.mass[j], n, p.restitution,
-                    p.collision_model, rel <= p.plastic_speed,
-                )
-                if p.features.energy_audit is not None and pair_energy(g, i, j) > before * (1.0 + ENERGY_TOLERANCE):
-                    g.counters[C_ENERGY_GAINS] += 1
-                g.momentum[M_COLLISION_LOSS] -= p.momentum_scale * gained
+                if rel <= p.plastic_speed:
+                    # a plastic contact: the group of touching grains around it at once
+                    g.counters[C_PLASTIC_CONTACTS] += 1
+                    plastic_group(g, p, i, t)
+                else:
+                    before = pair_energy(g, i, j) if p.features.energy_audit is not None else 0.0
+                    gained = collide_mobile_pair(
+                        g.vel[i], g.vel[j], g.mass[i], g.mass[j], n, p.restitution, p.collision_model, False,
+                    )
+                    if p.features.energy_audit is not None and pair_energy(g, i, j) > before * (1.0 + ENERGY_TOLERANCE):
+                        g.counters[C_ENERGY_GAINS] += 1
+                    g.momentum[M_COLLISION_LOSS] -= p.momentum_scale * gained
                 g.count[i] += 1
                 g.count[j] += 1
                 g.events_in_step[j] += 1
@@ -774,6 +746,7 @@ def drift(g, p, duration):
         if g.state[i] == MOBILE:
             advance_grain(g, i, duration)
             g.t_local[i] = 0.0
+            note_events(g, i)
             if window_end:
                 dx = minimum_image(g.pos[i, 0] - g.drift_start[i, 0], g.geometry[3])
                 dy = minimum_image(g.pos[i, 1] - g.drift_start[i, 1], g.geometry[4])

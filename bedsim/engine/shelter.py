@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from bedsim.engine.cells import streamwise_cells, wake_strip
-from bedsim.engine.drift import minimum_image
+from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jit import kernel
 
 

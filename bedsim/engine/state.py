@@ -6,6 +6,8 @@ inside are mutated in place. Units are SI throughout.
 
 from __future__ import annotations
 
+import math
+
 from collections import namedtuple
 
 import numpy as np
@@ -38,7 +40,9 @@ C_ENTRAIN_DRAG = 9
 C_ENTRAIN_IMPACT = 10
 C_JAMMED_DEPOSITS = 11
 C_ENERGY_GAINS = 12
-N_COUNTERS = 13
+C_ENDURING_CONTACTS = 13
+C_SOLVER_SWEEPS = 14
+N_COUNTERS = 15
 
 COUNTER_NAMES = (
     "grain_collisions",
@@ -54,6 +58,8 @@ COUNTER_NAMES = (
     "entrainments_impact",
     "jammed_deposits",
     "energy_gains",
+    "enduring_contacts",
+    "contact_sweeps",
 )
 
 # streamwise momentum accumulators (kg m/s), g.momentum[...]: what the moving grains
@@ -63,6 +69,10 @@ M_SUPPLY = 0
 M_COLLISION_LOSS = 1
 M_DEPOSITION_LOSS = 2
 N_MOMENTUM = 3
+
+N_EVENT_BINS = 12
+"""Bins of g.event_histogram: a grain-step of n events counts in bin n.bit_length()
+(0; 1; 2-3; 4-7; ...; 512-1023), the last holding 1024 and more (``event_bin_labels``)."""
 
 OVERLAP_PER_STEP = 1e-4
 """Most overlap, in smallest diameters, that the at-rest approach speed may add per step (1)."""
@@ -114,6 +124,7 @@ Grains = namedtuple(
         "changed_flags",  # bool (n,) True for the grains listed in ``changed``
         "stuck",  # int64 (n,) consecutive rule windows in which the grain was halted or all but still
         "drift_start",  # float64 (n, 3) position at the start of the rule window (m)
+        "event_histogram",  # int64 (N_EVENT_BINS,) moving grain-steps by events in the step (EVENT_BINS)
     ],
 )
 
@@ -281,7 +292,9 @@ def make_grains(pos, diameter, grain_density, length_x, length_y, *, state=None,
         height = float(pos[:, 2].max()) + 2 * cell_size if n else cell_size
     head, nxt, prv, cell, geometry, dims = make_grid(length_x, length_y, cell_size, height, n)
     fill_grid(head, nxt, prv, cell, pos, in_play, geometry, dims)
-    mass = grain_density * np.pi / 6.0 * diameter**3
+    # the C library's pow, as numba's kernels use: numpy's array power dispatches on the
+    # CPU (SVML on AVX-512) and would give other masses, and so other runs, elsewhere
+    mass = grain_density * np.pi / 6.0 * np.array([math.pow(d, 3) for d in diameter])
     supports = np.asarray(supports, dtype=np.int32)
     n_carried = carried_counts(supports, pos[:, 2]).astype(np.int32)
     state = np.asarray(state, dtype=np.int8).copy()
@@ -326,7 +339,18 @@ def make_grains(pos, diameter, grain_density, length_x, length_y, *, state=None,
         np.zeros(n, dtype=bool),
         np.zeros(n, dtype=np.int64),
         np.zeros((n, 3)),
+        np.zeros(N_EVENT_BINS, dtype=np.int64),
     )
+
+
+def event_bin_labels() -> list[str]:
+    """The ranges of events per grain-step that g.event_histogram counts: "0", "1",
+    "2-3", "4-7", ..., "1024+"."""
+    labels = ["0"]
+    for k in range(1, N_EVENT_BINS):
+        lo, hi = 2 ** (k - 1), 2**k - 1
+        labels.append(f"{lo}+" if k == N_EVENT_BINS - 1 else (f"{lo}" if lo == hi else f"{lo}-{hi}"))
+    return labels
 
 
 def counters_dict(grains):

@@ -12,8 +12,10 @@ import numpy as np
 
 from bedsim.engine.cells import cell_insert, cell_of_position, neighbour_cells
 from bedsim.engine.drag import kick_velocity
-from bedsim.engine.drift import deposit_slow_clusters, drift, minimum_image
+from bedsim.engine.drift import deposit_slow_clusters, drift
+from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jit import kernel
+from bedsim.engine.resting import resolve_enduring_contacts
 from bedsim.engine.state import C_STEPS, M_SUPPLY, MOBILE
 
 
@@ -40,6 +42,7 @@ def step(g, p):
     """Advance the grains by one time step p.time_step (s)."""
     h = 0.5 * p.time_step
     kick_all(g, p, h)
+    resolve_enduring_contacts(g, p)
     drift(g, p, p.time_step)
     deposit_slow_clusters(g, p, g.scratch_flags)
     kick_all(g, p, h)

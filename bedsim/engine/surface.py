@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from bedsim.engine.contacts import cone_fit, is_held
-from bedsim.engine.drift import MAX_CONTACTS, static_contacts
+from bedsim.engine.contacts import MAX_CONTACTS, cone_fit, is_held
+from bedsim.engine.drift import static_contacts
 from bedsim.engine.jit import kernel
 
 UNBOUNDED_TOLERANCE = 1e-9

@@ -46,11 +46,12 @@ from bedsim.engine.flow import (
 )
 from bedsim.engine.jit import kernel
 from bedsim.engine.layer import layer_velocity_step, streamwise_drag
+from bedsim.engine.resting import resolve_enduring_contacts
 from bedsim.engine.shelter import exposure_at, wake_factor
 from bedsim.engine.state import C_ENTRAIN_DRAG, C_STEPS, MOBILE, STATIC
 from bedsim.engine.step import kick_all
 from bedsim.engine.surface import hold_range
-from bedsim.engine.drift import minimum_image
+from bedsim.engine.geometry import minimum_image
 
 
 HOLD_MARGIN = 1.0 + 1e-6
@@ -428,6 +429,7 @@ def transport_step(g, p, f):
     kick_all(g, p, h)
     if f.features.sheltering is not None:
         mark_previous_wakes(g, f)
+    resolve_enduring_contacts(g, p)
     drift(g, p, p.time_step)
     deposit_slow_clusters(g, p, g.scratch_flags)
     process_changed(g, p, f)

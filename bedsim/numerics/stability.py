@@ -11,7 +11,12 @@ its scene, and checks at every output interval and at the end that:
   as moving, and the counts add up;
 - no collision gained kinetic energy (the engine counts any that does: the check
   compiles the energy audit into each case's step, ``engine.features``);
-- U_s stays finite, non-negative and below 100 u* (no runaway);
+- U_s stays finite, non-negative and below RUNAWAY_FACTOR times the larger of u* and
+  the bed's own static balance velocity (no runaway). The scale is the bed's: where
+  long wakes shelter nearly every static grain, the few exposed ones carry tau_0 only
+  at a U_s far above 100 u* (the model's answer, which differs from bed to bed by
+  an order of magnitude), and a runaway of the layer's update would grow without
+  bound from there;
 - the streamwise momentum budget of the moving grains closes to round-off.
 
 The engine never sub-steps: the drag update is exponential and the layer update
@@ -37,8 +42,9 @@ __all__ = ["CASES", "StabilityCase", "CaseResult", "run_case", "check_stability"
 
 OVERLAP_LIMIT = 1e-3
 """Largest overlap allowed, relative to the smaller diameter of the pair (1)."""
-RUNAWAY_FACTOR = 100.0
-"""U_s above this many friction velocities sqrt(tau_0 / rho_f) is a runaway (1)."""
+RUNAWAY_FACTOR = 10.0
+"""U_s above this many times its scale, the larger of the friction velocity
+sqrt(tau_0 / rho_f) and the static bed's balance velocity, is a runaway (1)."""
 BUDGET_TOLERANCE = 1e-9
 """Largest momentum-budget residual relative to the drag supply (1)."""
 
@@ -150,9 +156,10 @@ def _check_state(scene, failures: list[str], where: str) -> float:
             failures.append(f"{where}: overlap {worst:.2e} of the smaller diameter (limit {OVERLAP_LIMIT:g})")
     u = g.layer_velocity[0]
     if scene.features.coupled_flow is not None:
-        friction = math.sqrt(f.applied_stress / f.fluid_density)
-        if not math.isfinite(u) or u < 0.0 or u > RUNAWAY_FACTOR * friction:
-            failures.append(f"{where}: U_s = {u!r} m/s runs away or is negative")
+        scale = max(math.sqrt(f.applied_stress / f.fluid_density), scene.equilibrium_layer_velocity)
+        if not math.isfinite(u) or u < 0.0 or u > RUNAWAY_FACTOR * scale:
+            failures.append(f"{where}: U_s = {float(u):.4g} m/s runs away or is negative "
+                            f"(limit {RUNAWAY_FACTOR:g} x {scale:.4g} m/s)")
     return worst
 
 
@@ -206,7 +213,6 @@ def run_case(case: StabilityCase) -> CaseResult:
         "halted": float(counts["event_cap_hits"]),
         "jammed_deposits": float(counts["jammed_deposits"]),
         "time_step": p.time_step,
-        "sub_steps": 0.0,
         "rest_speed": p.plastic_speed,
         "rest_speed_raised": float(scene.rest_speed_raised),
     }

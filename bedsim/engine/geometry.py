@@ -1,0 +1,55 @@
+"""Periodic geometry of moving spheres: separations across the periodic box, the time
+until two spheres touch, and a grain's straight drift line within a step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bedsim.engine.jit import kernel
+
+
+@kernel
+def minimum_image(d, length):
+    """Shortest periodic separation (m) for a raw separation ``d`` in a period ``length``."""
+    if d > 0.5 * length:
+        return d - length
+    if d < -0.5 * length:
+        return d + length
+    return d
+
+
+@kernel
+def advance_grain(g, i, t):
+    """Move grain ``i`` along its straight drift line to time ``t`` within the step (s)."""
+    h = t - g.t_local[i]
+    if h != 0.0:
+        g.pos[i, 0] += g.vel[i, 0] * h
+        g.pos[i, 1] += g.vel[i, 1] * h
+        g.pos[i, 2] += g.vel[i, 2] * h
+    g.t_local[i] = t
+
+
+@kernel
+def contact_time(rx, ry, rz, wx, wy, wz, sigma, epsilon):
+    """Time (s) until two spheres touch, or inf.
+
+    r: B's centre minus A's (m); w: B's velocity minus A's (m/s); sigma: sum of radii
+    (m). Touching or overlapping spheres that approach collide at once (0); spheres
+    that separate, or approach slower than ``epsilon`` (m/s), never.
+    """
+    b = rx * wx + ry * wy + rz * wz
+    if b >= 0.0:
+        return np.inf
+    rr = rx * rx + ry * ry + rz * rz
+    c = rr - sigma * sigma
+    if c <= 0.0:
+        if -b > epsilon * math.sqrt(rr):
+            return 0.0
+        return np.inf
+    ww = wx * wx + wy * wy + wz * wz
+    disc = b * b - ww * c
+    if disc <= 0.0:
+        return np.inf
+    return c / (-b + math.sqrt(disc))
