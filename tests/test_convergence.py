@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from bedsim.bed.settle import settle_bed
+from bedsim.bed.store import write_bed
 from bedsim.cli import app
+from bedsim.config.models import SettleConfig
 from bedsim.config.run_models import RunConfig
 from bedsim.numerics.convergence import (
     START_STEPS,
@@ -81,17 +84,36 @@ def test_replicates_give_the_error_of_the_mean_and_see_what_one_run_cannot():
         replicate_duration_ladder(runs[:1])
 
 
-def test_the_coupled_run_converges_at_first_order_over_its_first_ten_milliseconds(small_bed):
+@pytest.fixture(scope="module")
+def three_beds(small_bed, tmp_path_factory):
+    """The session's small bed and two more of its spec (seeds 1 and 2), as bed files."""
+    paths = [small_bed.path]
+    for seed in (1, 2):
+        config = SettleConfig.model_validate({"bed": {**small_bed.spec.model_dump(), "seed": seed}})
+        arrays, diagnostics = settle_bed(config)
+        paths.append(tmp_path_factory.mktemp("beds") / f"seed{seed}.nc")
+        write_bed(paths[-1], arrays, config, diagnostics)
+    return paths
+
+
+def test_the_coupled_run_converges_at_first_order_over_its_first_ten_milliseconds(three_beds):
     # the whole coupled step (drag, the layer, sheltering, entrainment, collisions) from
-    # the bed at rest: entrainment is tested and the layer updated once a step, so first order
-    config = RunConfig.model_validate({"bed": {"path": str(small_bed.path)}, "flow": {"tau_star": 0.3}})
-    rungs = transport_start_ladder(config, obtain_bed(config))
-    assert [r.time_step for r in rungs] == sorted(START_STEPS, reverse=True)
-    errors = [r.error for r in rungs]
-    assert all(a > b for a, b in zip(errors, errors[1:])), errors
-    assert 0.8 < fitted_order(rungs) < 1.3
-    assert all(0.6 < order < 1.6 for order in observed_orders(rungs)[1:])
-    assert errors[0] < 0.5 * rungs[0].extra["phi_reference"]
+    # the bed at rest: entrainment is tested and the layer updated once a step, so first
+    # order. One bed's rungs scatter (observed orders 0.48-1.49 between rungs, fitted
+    # 0.94-1.05 over five beds), so the order is fitted per bed and judged over three.
+    fitted, coarsest, reference = [], [], []
+    for path in three_beds:
+        config = RunConfig.model_validate({"bed": {"path": str(path)}, "flow": {"tau_star": 0.3}})
+        rungs = transport_start_ladder(config, obtain_bed(config))
+        assert [r.time_step for r in rungs] == sorted(START_STEPS, reverse=True)
+        errors = [r.error for r in rungs]
+        assert errors[-1] < errors[0] / 4, errors  # 16 times the step
+        fitted.append(fitted_order(rungs))
+        assert 0.7 < fitted[-1] < 1.4, errors
+        coarsest.append(errors[0])
+        reference.append(rungs[0].extra["phi_reference"])
+    assert 0.85 < np.mean(fitted) < 1.2, fitted
+    assert sum(coarsest) < 0.5 * sum(reference)
 
 
 def test_the_transport_ladder_reports_phi_beside_its_standard_error(small_bed):

@@ -6,7 +6,7 @@ import pytest
 
 from bedsim.engine.contacts import MODEL_HEALD2004
 from bedsim.engine.drag import DRAG_CLIFT_GAUVIN
-from bedsim.engine.drift import STUCK_WINDOWS
+from bedsim.engine.resting import STUCK_WINDOWS
 from bedsim.engine.state import REST_TIME, counters_dict, make_physics
 from bedsim.engine.step import step
 

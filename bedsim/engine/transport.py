@@ -33,7 +33,8 @@ import math
 import numpy as np
 
 from bedsim.engine.cells import cell_coordinates, neighbour_cells, streamwise_cells, wake_strip
-from bedsim.engine.drift import deposit_slow_clusters, drift, release_static
+from bedsim.engine.drift import drift
+from bedsim.engine.geometry import minimum_image
 from bedsim.engine.flow import (
     A_DRAG_MOBILE,
     A_DRAG_TOTAL,
@@ -46,12 +47,11 @@ from bedsim.engine.flow import (
 )
 from bedsim.engine.jit import kernel
 from bedsim.engine.layer import layer_velocity_step, streamwise_drag
-from bedsim.engine.resting import resolve_enduring_contacts
+from bedsim.engine.resting import deposit_slow_clusters, release_static, resolve_enduring_contacts
 from bedsim.engine.shelter import exposure_at, wake_factor
 from bedsim.engine.state import C_ENTRAIN_DRAG, C_STEPS, MOBILE, STATIC
 from bedsim.engine.step import kick_all
 from bedsim.engine.surface import hold_range
-from bedsim.engine.geometry import minimum_image
 
 
 HOLD_MARGIN = 1.0 + 1e-6
