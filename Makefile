@@ -39,6 +39,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m bedsim.bench
+	$(PY) -m bedsim.bench_contacts
 	$(PY) -m bedsim.bench_transport
 
 demo: $(STAMP)
