@@ -50,20 +50,24 @@ class ProgressBar:
             isatty = getattr(self.stream, "isatty", None)
             tty = bool(isatty()) if callable(isatty) else False
         self.tty = tty
-        self.started = time.monotonic()
+        self.started: float | None = None  # the first report: work before it (compiling) is not timed
+        self._first_done = 0
         self._last_decile = -1
         self._last: tuple[int, int] | None = None
         self._bar: Progress | None = None
         self._task = None
 
     def line(self, done: int, total: int) -> str:
-        """One status line, e.g. "settling: 50% 25000/50000 grains, 12 s, about 12 s left"."""
+        """One status line, e.g. "settling: 50% 25000/50000 grains, 12 s, about 12 s left".
+
+        The elapsed time counts from the first report of the task; the time left assumes
+        the rest goes at the mean rate since then."""
         fraction = min(max(done / total, 0.0), 1.0) if total > 0 else 1.0
-        elapsed = time.monotonic() - self.started
+        elapsed = time.monotonic() - self.started if self.started is not None else 0.0
         counted = f"{done}/{total}" + (f" {self.unit}" if self.unit else "")
         text = f"{self.label}: {fraction:4.0%} {counted}, {format_seconds(elapsed)}"
-        if 0.0 < fraction < 1.0:
-            text += f", about {format_seconds(elapsed * (1.0 - fraction) / fraction)} left"
+        if done > self._first_done and done < total:
+            text += f", about {format_seconds(elapsed / (done - self._first_done) * (total - done))} left"
         return text
 
     def _start_bar(self) -> None:
@@ -79,9 +83,10 @@ class ProgressBar:
     def __call__(self, done: int, total: int) -> None:
         """Report that ``done`` of ``total`` items are finished."""
         restart = self._last is not None and done < self._last[0]
-        if restart:
+        if restart or self.started is None:
             self._last_decile = -1
             self.started = time.monotonic()
+            self._first_done = done
         self._last = (done, total)
         if self.tty:
             if self._bar is None:

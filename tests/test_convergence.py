@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -119,12 +120,15 @@ def test_the_coupled_run_converges_at_first_order_over_its_first_ten_millisecond
 def test_the_transport_ladder_reports_phi_beside_its_standard_error(small_bed):
     config = RunConfig.model_validate({"bed": {"path": str(small_bed.path)}, "flow": {"tau_star": 0.3},
                                        "run": {"duration": 1.0}})
+    started = time.perf_counter()
     rungs = transport_ladder(config, [0.004, 0.002], obtain_bed(config))
+    elapsed = time.perf_counter() - started
     assert [r.time_step for r in rungs] == [0.004, 0.002]
+    assert 0.0 < sum(r.wall_time_s for r in rungs) <= elapsed
     assert rungs[-1].error == 0.0
     for r in rungs:
         assert math.isfinite(r.extra["phi_mean"]) and r.extra["phi_mean"] > 0
-        assert math.isfinite(r.extra["phi_stderr"]) and r.wall_time_s > 0
+        assert math.isfinite(r.extra["phi_stderr"])
 
 
 def test_the_command_prints_both_single_grain_tables():

@@ -76,33 +76,50 @@ def list_contacts_of(g, p, i, flags, first, second, normal, count):
 
     i is a moving grain at the current time. Its contacts are those of
     ``touching_contacts`` (static grains, the plane, and the moving grains flagged in
-    ``flags``), a pair of moving grains listed once (from its lower index), the plane
-    only where it reflects (not in settling, where it captures), and of those only the
-    ones approached slower than p.plastic_speed. first[c] = i, second[c] = the other
-    grain or PLANE, normal[c] the unit normal from i to it.
+    ``flags``; at most MAX_CONTACTS), a pair of moving grains listed once (from its
+    lower index), the plane only where it reflects (not in settling, where it
+    captures), and of those only the ones approached slower than p.plastic_speed.
+    first[c] = i, second[c] = the other grain or PLANE, normal[c] the unit normal from
+    i to it. (The scan is ``touching_contacts``'s own, written out: it skips a pair
+    listed from its other grain before any arithmetic, the step's costliest loop.)
     """
-    normals = np.empty((MAX_CONTACTS, 3))
-    owners = np.empty(MAX_CONTACTS, dtype=np.int64)
-    m = touching_contacts(g, p, i, flags, normals, owners)
-    for k in range(m):
-        j = owners[k]
-        moving = j >= 0 and g.state[j] == MOBILE
-        if (moving and j < i) or (j == PLANE and p.capture_on_plane):
-            continue
-        if j == PLANE:
-            nx, ny, nz = 0.0, 0.0, -1.0
-        else:
-            nx, ny, nz = -normals[k, 0], -normals[k, 1], -normals[k, 2]
-        wn = -(g.vel[i, 0] * nx + g.vel[i, 1] * ny + g.vel[i, 2] * nz)
-        if moving:
-            wn += g.vel[j, 0] * nx + g.vel[j, 1] * ny + g.vel[j, 2] * nz
-        if -wn <= p.plastic_speed:
-            first[count] = i
-            second[count] = j
-            normal[count, 0] = nx
-            normal[count, 1] = ny
-            normal[count, 2] = nz
-            count += 1
+    lx, ly = g.geometry[3], g.geometry[4]
+    nb = np.empty(27, dtype=np.int64)
+    xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
+    ri = 0.5 * g.diameter[i]
+    listed = 0
+    m = neighbour_cells(g.cell[i], g.dims, nb)
+    for q in range(m):
+        j = g.head[nb[q]]
+        while j >= 0:
+            if j != i and listed < MAX_CONTACTS and (g.state[j] == STATIC or (flags[j] and j > i)):
+                rx = minimum_image(g.pos[j, 0] - xi, lx)
+                ry = minimum_image(g.pos[j, 1] - yi, ly)
+                rz = g.pos[j, 2] - zi
+                dist = math.sqrt(rx * rx + ry * ry + rz * rz)
+                sigma = ri + 0.5 * g.diameter[j]
+                if dist > 0.0 and dist - sigma <= min(p.contact_gap, p.contact_gap_relative * sigma):
+                    nx, ny, nz = rx / dist, ry / dist, rz / dist
+                    wn = -(g.vel[i, 0] * nx + g.vel[i, 1] * ny + g.vel[i, 2] * nz)
+                    if g.state[j] == MOBILE:
+                        wn += g.vel[j, 0] * nx + g.vel[j, 1] * ny + g.vel[j, 2] * nz
+                    if -wn <= p.plastic_speed:
+                        first[count] = i
+                        second[count] = j
+                        normal[count, 0] = nx
+                        normal[count, 1] = ny
+                        normal[count, 2] = nz
+                        count += 1
+                        listed += 1
+            j = g.nxt[j]
+    if not p.capture_on_plane and zi <= min(p.contact_gap, p.contact_gap_relative * ri) \
+            and g.vel[i, 2] >= -p.plastic_speed:
+        first[count] = i
+        second[count] = PLANE
+        normal[count, 0] = 0.0
+        normal[count, 1] = 0.0
+        normal[count, 2] = -1.0
+        count += 1
     return count
 
 

@@ -354,9 +354,9 @@ def run_scene(config, out_dir: str | Path, *, overwrite: bool = False, resume: b
     config from its last checkpoint (written every ``checkpoint_every`` s of wall time,
     0 after every output interval), or return a finished run's summary; a run killed
     before its first checkpoint starts again. progress(done, total) reports output
-    intervals; bed_progress the settling of a bed that is not stored yet.
+    intervals; bed_progress the settling of a bed that is not stored yet. The summary's
+    wall_time_s is the run's own: from the bed loaded (or settled) to the summary.
     """
-    started = time.perf_counter()
     out_dir = Path(out_dir)
     if overwrite and resume:
         raise BedsimError("--overwrite and --resume exclude each other")
@@ -370,6 +370,7 @@ def run_scene(config, out_dir: str | Path, *, overwrite: bool = False, resume: b
     if not resume:
         _check_run_folder(out_dir, overwrite)
     bed = obtain_bed(config, runs_dir, say=say, progress=bed_progress)
+    started = time.perf_counter()
     n_bed = bed.arrays.n_grains
     outside = [i for i in config.output.trajectory_grains if i >= n_bed]
     if outside:

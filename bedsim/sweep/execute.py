@@ -45,6 +45,7 @@ from bedsim.config.sweep_models import SweepConfig
 from bedsim.engine.features import Features
 from bedsim.engine.transport import advance_transport, mobile_momentum_x
 from bedsim.errors import BedsimError
+from bedsim.progress import format_seconds
 from bedsim.run.bedsource import StoredBed, obtain_bed
 from bedsim.run.loop import run_scene
 from bedsim.run.scene import build_scene, scene_features
@@ -290,9 +291,24 @@ def run_sweep(sweep: SweepConfig, runs: Sequence[SweptRun], *, workers: int = 1,
     store = check_sweep_folder(sweep, folder, runs)
     total = len(runs)
     outcomes: dict[str, RunOutcome] = {}
+    started = time.monotonic()
+    ran_now = [0]
+
+    def progress_text() -> str:
+        """E.g. "3/10, 30%, 5 min 02 s, about 11 min 44 s left": the time left from the
+        mean wall time of the runs done in this call."""
+        text = f"{len(outcomes)}/{total}, {len(outcomes) / total:.0%}"
+        if ran_now[0]:
+            elapsed = time.monotonic() - started
+            text += f", {format_seconds(elapsed)}"
+            if len(outcomes) < total:
+                text += f", about {format_seconds(elapsed / ran_now[0] * (total - len(outcomes)))} left"
+        return text
 
     def report(outcome: RunOutcome) -> None:
         outcomes[outcome.run.run_id] = outcome
+        if outcome.status != "reused":
+            ran_now[0] += 1
         shown = swept_text(outcome.run.swept)
         where = f"run {outcome.run.run_id}" + (f" ({shown})" if shown else "")
         if outcome.status == "failed":
@@ -302,7 +318,7 @@ def run_sweep(sweep: SweepConfig, runs: Sequence[SweptRun], *, workers: int = 1,
             detail = (("finished before" if outcome.status == "reused" else "done")
                       + f": phi_mean = {_number_text(summary.get('phi_mean'))}"
                       + f", phi_stderr = {_number_text(summary.get('phi_stderr'))}")
-        say(f"bedsim: sweep {len(outcomes)}/{total}: {where} {detail}")
+        say(f"bedsim: sweep {progress_text()}: {where} {detail}")
 
     pending = []
     for run in runs:
