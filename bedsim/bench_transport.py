@@ -23,7 +23,7 @@ Run as ``python -m bedsim.bench_transport [--quick] [--small] [--only TEXT]``:
 ``--quick`` shortens every stretch tenfold, ``--small`` puts every case on a small
 bed over 30 x 30 mm (1,200 grains for the paper's; 2,400 for the deep bed; the tests'
 600 for the saltation bed a tenth the size), and ``--only`` runs the cases whose name
-contains TEXT; quick and small are for a look, not for the README.
+contains TEXT; quick and small are for a look, not for docs/performance.md.
 """
 
 from __future__ import annotations

@@ -1,5 +1,7 @@
-"""The README documents the commands and the configuration exactly as the code has them."""
+"""The README names the two commands, and the configuration reference page holds the
+reference exactly as the code generates it."""
 
+import re
 from pathlib import Path
 
 import pytest
@@ -7,19 +9,30 @@ import pytest
 from bedsim.config.reference import config_reference_markdown
 
 pytestmark = pytest.mark.contract
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+CONFIGURATION = ROOT / "docs" / "configuration.md"
+README_LIMIT = 15_000
+"""The README is a front door: at most this many bytes (the rest is in docs/)."""
 
 
-def test_readme_holds_the_generated_config_reference():
-    assert config_reference_markdown().strip() in README.read_text()
+def test_the_configuration_page_holds_the_generated_config_reference():
+    assert config_reference_markdown().strip() in CONFIGURATION.read_text()
 
 
-def test_readme_holds_the_generated_run_config_reference():
+def test_the_configuration_page_holds_the_generated_run_config_reference():
     from bedsim.config.run_models import RunConfig
 
-    assert config_reference_markdown(RunConfig).strip() in README.read_text()
+    assert config_reference_markdown(RunConfig).strip() in CONFIGURATION.read_text()
 
 
 def test_readme_names_the_two_commands():
     text = README.read_text()
     assert "make demo" in text and "make test" in text
+
+
+def test_the_readme_is_short_and_every_page_it_links_exists():
+    text = README.read_text()
+    assert len(text.encode()) <= README_LIMIT
+    for target in re.findall(r"\]\((docs/[^)#]+)", text):
+        assert (ROOT / target).exists(), target

@@ -1,4 +1,4 @@
-"""The config reference table (markdown), generated from the models for the README."""
+"""The config reference table (markdown), generated from the models for docs/configuration.md."""
 
 from __future__ import annotations
 
