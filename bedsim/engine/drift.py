@@ -239,7 +239,6 @@ def plastic_group(g, p, i, now):
     changed, other than i, look again for their next event. Returns the size of the
     group; a group of 1 (i alone) is left to the caller."""
     if p.features.mobile_collisions is None:
-        advance_grain(g, i, now)
         return 1
     members = np.empty(MAX_GROUP, dtype=np.int64)
     size = gather_group(g, p, i, now, members, g.scratch_flags, np.inf)
@@ -264,18 +263,17 @@ def resting_contact(g, p, i, now):
     Returns True when the grain deposited.
     """
     g.counters[C_PLASTIC_CONTACTS] += 1
-    if plastic_group(g, p, i, now) == 1:
-        # alone: the exact projection onto its contacts with the bed
-        normals_alone = np.empty((MAX_CONTACTS, 3))
-        owners_alone = np.empty(MAX_CONTACTS, dtype=np.int64)
-        m = static_contacts(g, p, i, normals_alone, owners_alone)
-        before = g.vel[i, 0]
-        project_to_contacts(g.vel[i], normals_alone, m)
-        g.momentum[M_COLLISION_LOSS] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
-    speed = math.sqrt(g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2)
+    # i's contacts with the bed, for the projection and the hold test: the group solve
+    # changes velocities only
     normals = np.empty((MAX_CONTACTS, 3))
     owners = np.empty(MAX_CONTACTS, dtype=np.int64)
     m = static_contacts(g, p, i, normals, owners)
+    if plastic_group(g, p, i, now) == 1:
+        # alone: the exact projection onto its contacts with the bed
+        before = g.vel[i, 0]
+        project_to_contacts(g.vel[i], normals, m)
+        g.momentum[M_COLLISION_LOSS] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
+    speed = math.sqrt(g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2)
     if speed <= p.rest_speed and m > 0:
         force = np.empty(3)
         hold_force(g, p, i, force)
