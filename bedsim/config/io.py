@@ -83,7 +83,7 @@ MAX_CONFIG_BYTES = 1 << 20
 
 def _read_toml(source: str) -> dict[str, Any]:
     """The parsed TOML file `source`; ConfigError (one line) if it cannot be read or parsed,
-    is larger than MAX_CONFIG_BYTES or nests too deeply for the parser."""
+    is larger than MAX_CONFIG_BYTES, nests too deeply for the parser or sets nothing."""
     try:
         with open(source, "rb") as handle:
             raw = handle.read(MAX_CONFIG_BYTES + 1)
@@ -102,6 +102,12 @@ def _read_toml(source: str) -> dict[str, Any]:
         raise ConfigError.invalid_toml(source, f"not UTF-8 text ({error.reason})") from None
     except RecursionError:
         raise ConfigError.invalid_toml(source, "arrays or tables nested too deeply") from None
+    if not data:
+        # an empty file would silently mean every default: the paper's 50,000-grain bed
+        # and a 200 s run, hours of work nobody asked for
+        raise ConfigError.unreadable(
+            source, "sets nothing (empty, or comments only); for the paper's defaults in full use "
+            "configs/paper_bed.toml (settle) or configs/transport.toml (run)")
     return data
 
 
