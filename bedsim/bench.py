@@ -6,7 +6,7 @@ grains per area, the batch to keep its grains per area), after a small warm-up t
 compiles the engine. For each: the wall time and its cost per grain, the events by kind
 (pair, static and plane collisions, plastic contacts, cell crossings, stale events,
 those past the per-step cap), the enduring contacts solved before the drifts
-(``engine.resting``), peak memory and the bed's diagnostics; then the histogram of
+(``engine.enduring``), peak memory and the bed's diagnostics; then the histogram of
 events per moving grain per step. Run as ``python -m bedsim.bench [--grains N ...]``.
 """
 

@@ -4,7 +4,7 @@ Runs transport at tau* = 0.6 over a 100 x 100 mm bed (5,578 paper grains, seed 7
 stored once in runs/beds/) under both collision models, and reports per step: the
 moving grains, the events by kind (pair, static and plane collisions, plastic contacts,
 cell crossings, stale events), those past the per-step cap and their share, the
-enduring contacts solved before the drifts (``engine.resting``), the wall time per
+enduring contacts solved before the drifts (``engine.enduring``), the wall time per
 event; then the histogram of events per moving grain per step. Run as
 ``python -m bedsim.bench_contacts [--duration S]`` (default 20 s of simulated time).
 """

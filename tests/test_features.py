@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from bedsim.config.run_models import RunConfig
-from bedsim.engine import cells, contacts, drift, shelter, transport
+from bedsim.engine import cells, collisions, contacts, drift, geometry, shelter, transport
 from bedsim.engine.features import EVERYTHING, ON, describe, make_features
 from bedsim.engine.state import C_ENERGY_GAINS, counters_dict
 from bedsim.run.scene import build_scene, scene_features
@@ -35,7 +35,7 @@ SALTATION_SEVERAL = {"scene": {"kind": "saltation", "layer_velocity": 0.8,
 WAKE_CODE = (shelter.exposure_at, cells.wake_strip, transport.mark_wake, transport.mark_previous_wakes,
              transport.update_mobile_exposures)
 LAYER_CODE = (transport.merged_thickness, transport.sort_by_height)  # h_s, beside the U_s update
-IMPACT_CODE = (drift.strike_surface_grain, contacts.impact_on_static, drift.support_normals)
+IMPACT_CODE = (collisions.strike_surface_grain, contacts.impact_on_static, geometry.support_normals)
 PAIR_CODE = (contacts.collide_mobile_pair,)
 
 
@@ -118,7 +118,7 @@ def test_the_energy_audit_is_compiled_in_only_when_asked_for():
     assert np.array_equal(audited.vel, silent.vel) and np.array_equal(audited.pos, silent.pos)
     assert counters_dict(silent)["grain_collisions"] == 1
     for g, p, expected in ((audited, p_on, {"pair_energy"}), (silent, p_off, set())):
-        assert _compiled_in(drift.drift, (g, p, p.time_step), (drift.pair_energy,)) == expected
+        assert _compiled_in(drift.drift, (g, p, p.time_step), (collisions.pair_energy,)) == expected
 
 
 def _general(features):

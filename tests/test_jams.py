@@ -4,7 +4,7 @@ members come to rest where they are, and the creeping one is held by them."""
 
 import pytest
 
-from bedsim.engine.resting import STUCK_WINDOWS, deposit_slow_clusters
+from bedsim.engine.jam import STUCK_WINDOWS, deposit_slow_clusters
 from bedsim.engine.state import MOBILE, STATIC, counters_dict
 
 from engine_helpers import physics, scene

@@ -40,7 +40,7 @@ def test_a_slow_contact_is_plastic_and_a_fast_one_rebounds_at_every_step_up_to_2
     # 0.02 m/s lies between the default rest speed (0.031) and what 3 g' dt alone gives
     # below 1.3 ms (under 0.02): a step-bound threshold would make it an impact there
     # slow: plastic, solved before the drift where the 1 um gap is within the touching
-    # tolerance (engine.resting), else as a plastic event in the drift
+    # tolerance (engine.enduring), else as a plastic event in the drift
     slow, slow_vz = _contact_outcome(dt, 0.02)
     assert slow["enduring_contacts"] == 1 or slow["plastic_contacts"] == 1
     assert slow["depositions"] == 1 and slow_vz == 0.0  # at rest on top of its support

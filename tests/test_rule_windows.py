@@ -6,7 +6,7 @@ import pytest
 
 from bedsim.engine.contacts import MODEL_HEALD2004
 from bedsim.engine.drag import DRAG_CLIFT_GAUVIN
-from bedsim.engine.resting import STUCK_WINDOWS
+from bedsim.engine.jam import STUCK_WINDOWS
 from bedsim.engine.state import REST_TIME, counters_dict, make_physics
 from bedsim.engine.step import step
 
@@ -72,7 +72,7 @@ def test_a_stuck_grain_counts_one_a_window_not_a_step(dt):
 
 @pytest.mark.parametrize("dt", [2e-3, 5e-4, 1.25e-4])
 def test_a_resting_contact_costs_no_event_at_any_step(dt):
-    # the plane's contact is solved before each drift (engine.resting), one contact a
+    # the plane's contact is solved before each drift (engine.enduring), one contact a
     # step: no event, so a cap of no event at all never halts the sliding grain
     g = _grain_sliding_on_the_plane()
     p = physics(dt=dt, rest_time=REST_TIME, max_events=0)

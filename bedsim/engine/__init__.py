@@ -1,10 +1,22 @@
 """The grain engine: pure numerics (numpy + numba), no files, no configuration objects.
 
-Modules: ``drag`` (sphere drag laws and the stiff-stable velocity update), ``contacts``
-(collision rules, plastic contacts, the frictionless hold test), ``cells`` (the periodic
-cell grid), ``event_queue`` (indexed min-heap of next events), ``state`` (the structure
-of arrays), ``geometry`` (periodic separations, contact times, drift lines), ``drift``
-(time-ordered collision events inside a step), ``resting`` (grains at rest: enduring
-contacts solved together, deposition, release, the jam rule), ``step`` (one
-kick-drift-kick step and the advance loop).
+The state: ``state`` (the structure of arrays and the physical parameters), ``features``
+(the processes a scene compiles in), ``flow`` (the run state of the bed surface and the
+saltation-layer fluid), ``jit`` (the one numba wrapper and its cache).
+
+The event core of a step's drift, one idea a module: ``geometry`` (periodic
+separations, contact times, drift lines), ``cells`` (the periodic cell grid),
+``event_queue`` (indexed min-heap of next events), ``prediction`` (each moving grain's
+next event), ``drift`` (the event loop), ``collisions`` (what a collision does to its
+grains), ``contacts`` (collision rules, plastic contacts and the frictionless hold test
+on velocities and normals), ``enduring`` (slow contacts of touching grains solved
+together), ``deposition`` (holding, deposition and release), ``jam`` (the jam rule for
+slow groups).
+
+Around it: ``drag`` (sphere drag laws and the stiff-stable velocity update), ``step``
+(one kick-drift-kick step and the settling loop), ``shelter`` (wakes and exposure),
+``layer`` (the saltation-layer fluid), ``surface`` (hold ranges of surface grains),
+``transport`` (the coupled step of bed, grains and flow), ``bed_checks`` (held and
+unheld grains of a stored bed), ``profile`` (the cycle counter around each part of a
+step, for ``make bench``).
 """

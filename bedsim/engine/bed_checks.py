@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from bedsim.engine.cells import fill_grid, make_grid, pairs_within
 from bedsim.engine.contacts import is_held
-from bedsim.engine.geometry import minimum_image
+from bedsim.engine.geometry import support_normals
 from bedsim.engine.jit import kernel
-from bedsim.engine.state import PLANE
 
 
 def overlapping_pairs(pos, diameter, length_x, length_y, gap=0.0):
@@ -50,23 +48,7 @@ def unheld_grains(pos, diameter, supports, length_x, length_y, tolerance):
     force = np.array([0.0, 0.0, -1.0])
     chosen = np.empty(3, dtype=np.int64)
     for i in range(n):
-        m = 0
-        for k in range(supports.shape[1]):
-            s = supports[i, k]
-            if s == PLANE:
-                normals[m, 0] = 0.0
-                normals[m, 1] = 0.0
-                normals[m, 2] = 1.0
-                m += 1
-            elif s >= 0:
-                rx = minimum_image(pos[i, 0] - pos[s, 0], length_x)
-                ry = minimum_image(pos[i, 1] - pos[s, 1], length_y)
-                rz = pos[i, 2] - pos[s, 2]
-                dist = math.sqrt(rx * rx + ry * ry + rz * rz)
-                normals[m, 0] = rx / dist
-                normals[m, 1] = ry / dist
-                normals[m, 2] = rz / dist
-                m += 1
+        m = support_normals(pos, supports, i, length_x, length_y, normals)
         if not is_held(normals, m, force, tolerance, chosen):
             bad[nbad] = i
             nbad += 1

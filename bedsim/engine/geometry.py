@@ -1,5 +1,6 @@
 """Periodic geometry of moving spheres: separations across the periodic box, the time
-until two spheres touch, and a grain's straight drift line within a step."""
+until two spheres touch, a grain's straight drift line within a step, and the normals
+from a grain's supports to it."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import math
 
 import numpy as np
 
+from bedsim.codes import PLANE
 from bedsim.engine.jit import kernel
 
 
@@ -67,3 +69,31 @@ def contact_time(rx, ry, rz, wx, wy, wz, sigma, epsilon):
     if disc <= 0.0:
         return np.inf
     return c / (-b + math.sqrt(disc))
+
+
+@kernel
+def support_normals(pos, supports, i, length_x, length_y, normals):
+    """Unit normals (from each support to grain ``i``) of i's recorded supports; returns how many.
+
+    pos float64 (n, 3) (m); supports int (n, k): grain indices, PLANE for z = 0, or
+    negative for none; the box's periods ``length_x``, ``length_y`` (m); normals float64
+    (k, 3), filled in order.
+    """
+    m = 0
+    for k in range(supports.shape[1]):
+        s = supports[i, k]
+        if s == PLANE:
+            normals[m, 0] = 0.0
+            normals[m, 1] = 0.0
+            normals[m, 2] = 1.0
+            m += 1
+        elif s >= 0:
+            rx = minimum_image(pos[i, 0] - pos[s, 0], length_x)
+            ry = minimum_image(pos[i, 1] - pos[s, 1], length_y)
+            rz = pos[i, 2] - pos[s, 2]
+            dist = math.sqrt(rx * rx + ry * ry + rz * rz)
+            normals[m, 0] = rx / dist
+            normals[m, 1] = ry / dist
+            normals[m, 2] = rz / dist
+            m += 1
+    return m

@@ -20,11 +20,11 @@ from numba.extending import intrinsic, overload
 from bedsim.engine.jit import kernel
 
 S_KICK = 0  # the half-kicks: weight and drag on the moving grains
-S_ENDURING = 1  # the slow contacts solved before the drift (resting.resolve_enduring_contacts)
+S_ENDURING = 1  # the slow contacts solved before the drift (enduring.resolve_enduring_contacts)
 S_PREDICT = 2  # predicting events: the 27-cell scans, the plane and the cell walls
 S_QUEUE = 3  # putting a prediction in the event queue, taking the next one out
 S_EVENTS = 4  # the rest of the drift: moving grains to an event, collisions, contacts, deposits
-S_JAM = 5  # the jam rule after the drift (resting.deposit_slow_clusters)
+S_JAM = 5  # the jam rule after the drift (jam.deposit_slow_clusters)
 S_SURFACE = 6  # surface bookkeeping: membership, hold limits of the grains that changed
 S_SHELTER = 7  # wakes and exposures
 S_FLUID = 8  # drag sums, h_s, U_s and entrainment by drag

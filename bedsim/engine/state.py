@@ -202,7 +202,7 @@ def make_physics(
     a smaller step would change the contact model, and resting grains would chatter
     through ever more events (the first 0.08 s of a run at 0.125 ms took 369 s with
     tolerances tied to the step, 4 s without). For the same reason the jam rule
-    (``resting.deposit_slow_clusters``) looks at the grains' motion over rule windows of
+    (``jam.deposit_slow_clusters``) looks at the grains' motion over rule windows of
     ``window_steps`` steps, the whole number of steps nearest rest_time (one step at
     and above it, and whenever rest_time is None): counted in steps, it jammed grains
     four times as soon, and at four times the speed, at 0.5 ms as at 2 ms. The halt of
@@ -214,7 +214,7 @@ def make_physics(
     OVERLAP_PER_STEP * smallest_diameter / dt, so that for fine grains at a large step
     the overlap it allows stays a small fraction of a diameter.
     partial_jams: the jam rule brings to rest the stuck members of a slow group even
-    while another member still creeps (``resting.deposit_slow_clusters``); settling
+    while another member still creeps (``jam.deposit_slow_clusters``); settling
     turns it on for a batch that will not come to rest.
     impact_threshold (m/s): a static surface grain struck hard enough to leave its pocket
     faster than this is dislodged (entrainment by impact, docs/model.md: entrainment and deposition); inf never.

@@ -13,10 +13,10 @@ import numpy as np
 from bedsim.engine.cells import cell_insert, cell_of_position, neighbour_cells
 from bedsim.engine.drag import kick_velocity
 from bedsim.engine.drift import drift
-from bedsim.engine.resting import deposit_slow_clusters
+from bedsim.engine.enduring import resolve_enduring_contacts
 from bedsim.engine.geometry import minimum_image
+from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.jit import kernel
-from bedsim.engine.resting import resolve_enduring_contacts
 from bedsim.engine.state import C_STEPS, M_SUPPLY, MOBILE
 
 

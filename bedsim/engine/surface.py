@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from bedsim.engine.contacts import MAX_CONTACTS, cone_fit, is_held
-from bedsim.engine.resting import static_contacts
+from bedsim.engine.deposition import static_contacts
 from bedsim.engine.jit import kernel
 
 UNBOUNDED_TOLERANCE = 1e-9

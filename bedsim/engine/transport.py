@@ -32,9 +32,15 @@ import math
 
 import numpy as np
 
-from bedsim.engine.cells import cell_coordinates, neighbour_cells, streamwise_cells, wake_strip
+from bedsim.engine.cells import (
+    cell_coordinates,
+    neighbour_cells,
+    streamwise_cells,
+    wake_strip,
+)
+from bedsim.engine.deposition import release_static
 from bedsim.engine.drift import drift
-from bedsim.engine.geometry import minimum_image, periodic_offset
+from bedsim.engine.enduring import resolve_enduring_contacts
 from bedsim.engine.flow import (
     A_DRAG_MOBILE,
     A_DRAG_TOTAL,
@@ -45,6 +51,8 @@ from bedsim.engine.flow import (
     A_STEPS,
     A_VOLUME_FLUX,
 )
+from bedsim.engine.geometry import minimum_image, periodic_offset
+from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.jit import kernel
 from bedsim.engine.layer import layer_velocity_step, merged_thickness, streamwise_drag
 from bedsim.engine.profile import (
@@ -59,12 +67,10 @@ from bedsim.engine.profile import (
     tick,
     tock,
 )
-from bedsim.engine.resting import deposit_slow_clusters, release_static, resolve_enduring_contacts
 from bedsim.engine.shelter import exposure_at, wake_factor
 from bedsim.engine.state import C_ENTRAIN_DRAG, C_STEPS, MOBILE, STATIC
 from bedsim.engine.step import kick_all
 from bedsim.engine.surface import hold_range
-
 
 HOLD_MARGIN = 1.0 + 1e-6
 """A push beyond the hold range by less than this factor does not entrain (1): the

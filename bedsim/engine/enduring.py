@@ -26,13 +26,9 @@ in a few passes over an array instead of a storm of predicted events.
 
 Two entry points: ``resolve_enduring_contacts`` solves every slow contact of the moving
 grains before the drift (the approach each step's kick gives); during the drift,
-``gather_group`` finds the group of touching grains around a plastic contact (the
-approach an impact drives into a pile) and ``solve_group`` solves it.
-
-The module holds the other rules for grains at rest too: what touches a grain
-(``touching_contacts``, ``static_contacts``) and the force it must be held against
-(``hold_force``); deposition (``deposit``) and release (``release_static``) with their
-support bookkeeping; and the jam rule for slow groups (``deposit_slow_clusters``).
+``plastic_group`` solves a plastic contact together with the moving grains touching it
+(the approach an impact drives into a pile): ``gather_group`` finds the group and
+``solve_group`` solves it.
 """
 
 from __future__ import annotations
@@ -42,30 +38,29 @@ import math
 import numpy as np
 
 from bedsim.engine.cells import neighbour_cells
-from bedsim.engine.contacts import ENERGY_TOLERANCE, MAX_CONTACTS, is_held
-from bedsim.engine.drag import drag_acceleration_factor
-from bedsim.engine.event_queue import queue_remove
+from bedsim.engine.contacts import ENERGY_TOLERANCE, MAX_CONTACTS
 from bedsim.engine.geometry import advance_grain, minimum_image
 from bedsim.engine.jit import kernel
+from bedsim.engine.prediction import schedule
 from bedsim.engine.state import (
-    C_DEPOSITIONS,
     C_ENDURING_CONTACTS,
     C_ENERGY_GAINS,
-    C_JAMMED_DEPOSITS,
     C_SOLVER_SWEEPS,
     M_BED_LOSS,
-    M_DEPOSITION_LOSS,
     MOBILE,
-    NO_SUPPORT,
     PLANE,
     STATIC,
 )
 
 MAX_SWEEPS = 200
 """Most projected Gauss-Seidel sweeps in one solve (1)."""
+
+
 SWEEP_TOLERANCE = 0.1
 """A sweep that changes no velocity by more than this times p.approach_epsilon ends
 the solve (1)."""
+
+
 MAX_GROUP = 512
 """Most grains in a group solved during the drift (1)."""
 
@@ -298,257 +293,22 @@ def solve_group(g, p, members, size):
 
 
 @kernel
-def hold_force(g, p, i, out):
-    """Force on a grain at rest, per unit fluid mass of its volume (m/s^2), into ``out`` (3,).
-
-    Submerged weight (s - 1) g plus the drag of the local flow u_f = (E U_s, 0, 0) on a
-    grain at rest, (3 Cd / (4 d)) |u_f| u_f.
-    """
-    uf = g.exposure[i] * g.layer_velocity[0]
-    k = drag_acceleration_factor(abs(uf), g.diameter[i], p.viscosity, p.drag_law)
-    out[0] = k * uf
-    out[1] = 0.0
-    out[2] = p.buoyancy[2] * p.inertia
-
-
-@kernel
-def static_contacts(g, p, i, normals, owners):
-    """Static grains (and the plane) touching grain ``i``; returns how many.
-
-    normals: float64 (MAX_CONTACTS, 3) unit normals from each obstacle to grain i;
-    owners: int64 (MAX_CONTACTS,) the obstacle's index or PLANE. Touching means a
-    surface gap below min(contact_gap, contact_gap_relative * sum of radii).
-    Uses g.scratch_flags, which is all False outside ``deposit_slow_clusters``.
-    """
-    return touching_contacts(g, p, i, g.scratch_flags, normals, owners)
-
-
-@kernel
-def note_changed(g, i):
-    """List grain ``i`` in g.changed (once) after it deposited or was entrained."""
-    if not g.changed_flags[i]:
-        g.changed_flags[i] = True
-        g.changed[g.n_changed[0]] = i
-        g.n_changed[0] += 1
-
-
-@kernel
-def deposit(g, p, i, owners, chosen):
-    """Make grain ``i`` static where it is, held by ``owners[chosen]`` (docs/model.md: entrainment and deposition).
-
-    Every holding contact becomes a support of ``i``; a support whose centre lies below
-    i's centre carries i (n_carried), so a grain leaning on a neighbour beside or above
-    it does not bury that neighbour. The streamwise momentum the grain still had is
-    booked as a deposition loss.
-    """
-    g.momentum[M_DEPOSITION_LOSS] += p.momentum_scale * g.mass[i] * g.vel[i, 0]
-    note_changed(g, i)
-    g.state[i] = STATIC
-    g.vel[i, 0] = 0.0
-    g.vel[i, 1] = 0.0
-    g.vel[i, 2] = 0.0
-    g.count[i] += 1
-    for k in range(3):
-        g.supports[i, k] = -1
-        if chosen[k] >= 0:
-            s = owners[chosen[k]]
-            g.supports[i, k] = s
-            if s >= 0 and g.pos[s, 2] < g.pos[i, 2]:
-                g.n_carried[s] += 1
-    queue_remove(g.heap, g.heap_where, g.heap_size, g.ev_time, i)
-
-
-@kernel
-def touching_contacts(g, p, i, members, normals, owners):
-    """Grains touching grain ``i`` that are static or flagged in ``members`` (and the plane).
-
-    Fills normals (from each contact to i) and owners like ``static_contacts``; returns
-    how many.
-    """
-    geo = g.geometry
-    xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
-    ri = 0.5 * g.diameter[i]
-    m = 0
-    nb = np.empty(27, dtype=np.int64)
-    nc = neighbour_cells(g.cell[i], g.dims, nb)
-    for q in range(nc):
-        j = g.head[nb[q]]
-        while j >= 0:
-            if j != i and (g.state[j] == STATIC or members[j]) and m < MAX_CONTACTS:
-                rx = minimum_image(xi - g.pos[j, 0], geo[3])
-                ry = minimum_image(yi - g.pos[j, 1], geo[4])
-                rz = zi - g.pos[j, 2]
-                dist = math.sqrt(rx * rx + ry * ry + rz * rz)
-                sigma = ri + 0.5 * g.diameter[j]
-                gap = min(p.contact_gap, p.contact_gap_relative * sigma)
-                if dist - sigma <= gap and dist > 0.0:
-                    normals[m, 0] = rx / dist
-                    normals[m, 1] = ry / dist
-                    normals[m, 2] = rz / dist
-                    owners[m] = j
-                    m += 1
-            j = g.nxt[j]
-    if zi <= min(p.contact_gap, p.contact_gap_relative * ri) and m < MAX_CONTACTS:
-        normals[m, 0] = 0.0
-        normals[m, 1] = 0.0
-        normals[m, 2] = 1.0
-        owners[m] = PLANE
-        m += 1
-    return m
-
-
-@kernel
-def release_static(g, j):
-    """Grain ``j`` leaves the bed: it becomes MOBILE and joins the mobile list.
-
-    Its supports stop carrying it (a support that no longer carries any grain is a
-    surface grain again) and its support slots are cleared; the static grains that lean
-    on it from beside or below (it carries none: only a grain nothing rests on leaves the
-    bed) lose it as a support, so a static grain's supports are always static. Its
-    velocity is left as it is (zero for entrainment by drag). The caller predicts its
-    events; ``transport.mark_around`` later renews the neighbours' hold limits from the
-    contacts they have.
-    """
-    for k in range(3):
-        s = g.supports[j, k]
-        if s >= 0 and g.pos[s, 2] < g.pos[j, 2]:
-            g.n_carried[s] -= 1
-        g.supports[j, k] = NO_SUPPORT
-    nb = np.empty(27, dtype=np.int64)
-    m = neighbour_cells(g.cell[j], g.dims, nb)
-    for q in range(m):
-        k = g.head[nb[q]]
-        while k >= 0:
-            if g.state[k] == STATIC:
-                for slot in range(3):
-                    if g.supports[k, slot] == j:
-                        g.supports[k, slot] = NO_SUPPORT
-            k = g.nxt[k]
-    g.state[j] = MOBILE
-    g.count[j] += 1
-    g.events_in_step[j] = 0
-    # a grain that came to rest earlier in this drift is still listed until the drift ends
-    listed = False
-    for k in range(g.n_mobile[0]):
-        if g.mobile[k] == j:
-            listed = True
-            break
-    if not listed:
-        g.mobile[g.n_mobile[0]] = j
-        g.n_mobile[0] += 1
-    note_changed(g, j)
-
-
-STUCK_WINDOWS = 500
-"""Consecutive rule windows (p.window_steps steps, about REST_TIME: 1 s in all) in
-which every grain of a slow group is stuck (halted, or moved less than STUCK_MOTION of
-its diameter) after which the group comes to rest where it is (1)."""
-
-
-STUCK_MOTION = 1e-4
-"""Displacement in one rule window, in diameters, below which a moving grain is stuck (1)."""
-
-
-@kernel
-def deposit_members(g, p, cluster, size, members, jammed, normals, owners, chosen, force):
-    """Bring to rest, in group order, the members of ``cluster[:size]`` flagged in
-    ``members``, each on its best-fitting contacts among the static grains, the plane
-    and the other flagged members (held or not: the caller has struck off the unheld
-    ones, or they are jammed). ``jammed`` counts them in C_JAMMED_DEPOSITS too.
-    normals, owners, chosen, force: scratch as in ``touching_contacts``, ``is_held``.
-    Returns the number of grains deposited."""
-    deposited = 0
-    for q in range(size):
-        i = cluster[q]
-        if members[i]:
-            m = touching_contacts(g, p, i, members, normals, owners)
-            hold_force(g, p, i, force)
-            is_held(normals, m, force, p.hold_tolerance, chosen)
-            deposit(g, p, i, owners, chosen)
-            g.counters[C_DEPOSITIONS] += 1
-            if jammed:
-                g.counters[C_JAMMED_DEPOSITS] += 1
-            deposited += 1
-    return deposited
-
-
-@kernel
-def deposit_slow_clusters(g, p, members):
-    """Deposit jammed groups of slow grains that hold one another (docs/model.md: entrainment and deposition).
-
-    A slow grain pressed between static grains and other slow moving grains may not be
-    held by the static ones alone, nor may its neighbours, so no grain of the group
-    would ever deposit on its own. For each group of touching slow moving grains (at
-    most MAX_GROUP), the members that cannot be held against their own submerged
-    weight and drag by the static grains, the plane and the other remaining members
-    they touch are struck off, repeatedly, until every remaining member is held; those
-    come to rest together. The lowest remaining member always rests on static grains
-    or the plane (a grain cannot be held by grains above it alone), so the group stands
-    on the bed. A group whose every grain has been stuck (halted, or all but still) for
-    STUCK_WINDOWS rule windows running is jammed: the event-driven contacts cannot move it (frictionless grains wedged so
-    that each contact drives the next), so it comes to rest where it is, each member
-    on its best-fitting contacts, held or not (counted in C_JAMMED_DEPOSITS; the bed's
-    n_unheld diagnostic reports such grains). With p.partial_jams (settling, for a
-    batch that will not come to rest) the stuck members of a group come to rest so even
-    while another member creeps, and the others may then be held by them
-    (``deposit_members``). members: bool (n,) scratch, all False on entry and
-    exit. Returns the number of grains deposited.
-    """
-    n_mob = g.n_mobile[0]
-    cluster = np.empty(MAX_GROUP, dtype=np.int64)
-    normals = np.empty((MAX_CONTACTS, 3))
-    owners = np.empty(MAX_CONTACTS, dtype=np.int64)
-    chosen = np.empty(3, dtype=np.int64)
-    force = np.empty(3)
-    rest2 = p.plastic_speed * p.plastic_speed
-    deposited = 0
-    # events_in_step doubles as the "seen in this sweep" mark (reset at the next drift)
-    for k in range(n_mob):
-        seed = g.mobile[k]
-        if g.state[seed] != MOBILE or g.events_in_step[seed] < 0:
-            continue
-        v = g.vel[seed]
-        if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > rest2:
-            continue
-        # drift's end: every moving grain is at t_local = 0
-        size = gather_group(g, p, seed, 0.0, cluster, members, rest2)
-        for q in range(size):
-            g.events_in_step[cluster[q]] = -1
-        jammed = np.bool_(True)
-        for q in range(size):
-            if g.stuck[cluster[q]] < STUCK_WINDOWS:
-                jammed = False
-        if not jammed and p.partial_jams:
-            # the members stuck beside a creeping one rest first, on static grains, the
-            # plane and each other; the others may then be held by them
-            for q in range(size):
-                members[cluster[q]] = g.stuck[cluster[q]] >= STUCK_WINDOWS
-            deposited += deposit_members(g, p, cluster, size, members, np.bool_(True), normals, owners, chosen,
-                                         force)
-            for q in range(size):
-                members[cluster[q]] = g.state[cluster[q]] == MOBILE
-        changed = not jammed
-        while changed:
-            changed = False
-            for q in range(size):
-                i = cluster[q]
-                if not members[i]:
-                    continue
-                m = touching_contacts(g, p, i, members, normals, owners)
-                hold_force(g, p, i, force)
-                if m == 0 or not is_held(normals, m, force, p.hold_tolerance, chosen):
-                    members[i] = False
-                    changed = True
-        # deposit the held members, each on its static or held contacts
-        deposited += deposit_members(g, p, cluster, size, members, jammed, normals, owners, chosen, force)
-        for q in range(size):
-            members[cluster[q]] = False
-    if deposited:
-        kept = 0
-        for k in range(n_mob):
-            i = g.mobile[k]
-            if g.state[i] == MOBILE:
-                g.mobile[kept] = i
-                kept += 1
-        g.n_mobile[0] = kept
-    return deposited
+def plastic_group(g, p, i, now):
+    """A plastic contact of grain ``i`` at ``now`` (s): with p.features.mobile_collisions,
+    the slow contacts of the moving grains touching it, directly or through one another,
+    are solved together (``solve_group``) and the members whose velocity
+    changed, other than i, look again for their next event. Returns the size of the
+    group; a group of 1 (i alone) is left to the caller."""
+    if p.features.mobile_collisions is None:
+        return 1
+    members = np.empty(MAX_GROUP, dtype=np.int64)
+    size = gather_group(g, p, i, now, members, g.scratch_flags, np.inf)
+    if size == 1:
+        g.scratch_flags[i] = False
+        return 1
+    changed = solve_group(g, p, members, size)
+    for k in range(changed):
+        j = members[k]
+        if j != i:
+            schedule(g, p, j, now)
+    return size
