@@ -487,7 +487,7 @@ def check_stability_command(
     """Run the stiff and extreme scenes and check each for NaN/Inf, overlap, tunnelling,
     lost grains, collisions gaining energy, U_s running away and the momentum budget.
     Exit status 1 when any case fails."""
-    from bedsim.numerics.stability import CASES, run_case
+    from bedsim.numerical_checks.stability import CASES, run_case
 
     known = [c.name for c in CASES]
     unknown = [name for name in case or [] if name not in known]
@@ -562,7 +562,7 @@ def _engine_choice(figures: dict) -> str:
 
 def _ladder_table(title: str, rungs, columns) -> str:
     """A markdown table of one convergence ladder."""
-    from bedsim.numerics.convergence import fitted_order, observed_orders
+    from bedsim.numerical_checks.convergence import fitted_order, observed_orders
 
     rows = [[f"{rung.time_step:g}", f"{rung.wall_time_s:.3g}", f"{rung.error:.3e}", f"{order:.2f}",
              *(f"{rung.extra[c]:.4g}" for c in columns)]
@@ -574,7 +574,7 @@ def _ladder_table(title: str, rungs, columns) -> str:
 def _duration_tables(folders: list[Path]) -> list[str]:
     """The standard error of phi against duration of each finished run in ``folders``
     and, with two or more, across them (replicates); Markdown tables."""
-    from bedsim.numerics.convergence import duration_ladder, replicate_duration_ladder
+    from bedsim.numerical_checks.convergence import duration_ladder, replicate_duration_ladder
     from bedsim.output.timeseries import read_time_series
 
     tables, runs = [], []
@@ -634,7 +634,7 @@ def converge(
     31.25 us run, and the transport rate at a ladder of steps beside its standard error;
     replicate beds per step from a collected series; and the standard error of phi
     against a run's duration."""
-    from bedsim.numerics.convergence import (
+    from bedsim.numerical_checks.convergence import (
         START_HORIZON,
         START_REFERENCE_STEP,
         single_grain_ladder,

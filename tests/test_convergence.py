@@ -14,7 +14,7 @@ from bedsim.bed.store import write_bed
 from bedsim.cli import app
 from bedsim.config.models import SettleConfig
 from bedsim.config.run_models import RunConfig
-from bedsim.numerics.convergence import (
+from bedsim.numerical_checks.convergence import (
     START_STEPS,
     duration_ladder,
     fitted_order,

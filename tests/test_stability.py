@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 
 from bedsim.cli import app
 from bedsim.engine.state import REST_TIME
-from bedsim.numerics import stability
-from bedsim.numerics.stability import CASES, CaseResult, run_case
+from bedsim.numerical_checks import stability
+from bedsim.numerical_checks.stability import CASES, CaseResult, run_case
 
 pytestmark = pytest.mark.physics
 

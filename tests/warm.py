@@ -53,7 +53,7 @@ _BOX = BedSpec(grain_count=100, length_x=0.03, length_y=0.03, settling=SettlingS
 
 def _stability_features():
     """The steps ``bedsim check stability`` compiles: each case's, with the energy audit."""
-    from bedsim.numerics.stability import CASES, _config
+    from bedsim.numerical_checks.stability import CASES, _config
     from bedsim.run.scene import scene_features
 
     return [scene_features(_config(case), energy_audit=True) for case in CASES]

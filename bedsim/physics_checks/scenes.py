@@ -14,7 +14,7 @@ import numpy as np
 
 from bedsim.bed.arrays import BedArrays
 from bedsim.config.models import BedSpec
-from bedsim.numerics.stability import BASE_BED
+from bedsim.numerical_checks.stability import BASE_BED
 
 __all__ = ["CHECK_BED", "settled_bed", "single_grain_scene", "record_steps", "TRACK"]
 

@@ -1,0 +1,8 @@
+"""Checks of the numerics, beside ``physics_checks`` (the physics against published
+relations).
+
+Modules: ``convergence`` (``bedsim converge``: the error of single-grain and transport
+figures against the time step and the run length, and their observed orders) and
+``stability`` (``bedsim check stability``: the stiff and extreme scenes, each run with
+the energy audit compiled in).
+"""

@@ -1,1 +1,0 @@
-"""Numerical quality checks of the engine: stability on stiff and extreme scenes."""
