@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from bedsim.config.run_models import RunConfig
-from bedsim.engine import cells, collisions, contacts, drift, geometry, shelter, transport
+from bedsim.engine import cells, collisions, contacts, drift, geometry, layer, shelter, surface, transport
 from bedsim.engine.features import EVERYTHING, ON, describe, make_features
 from bedsim.engine.state import C_ENERGY_GAINS, counters_dict
 from bedsim.run.scene import build_scene, scene_features
@@ -32,9 +32,9 @@ SALTATION_ONE = {"scene": {"kind": "saltation", "layer_velocity": 0.8, "grain_di
 SALTATION_SEVERAL = {"scene": {"kind": "saltation", "layer_velocity": 0.8,
                                "grain_diameters": [0.004, 0.003, 0.005, 0.004, 0.0035, 0.0045]}}
 
-WAKE_CODE = (shelter.exposure_at, cells.wake_strip, transport.mark_wake, transport.mark_previous_wakes,
-             transport.update_mobile_exposures)
-LAYER_CODE = (transport.merged_thickness, transport.sort_by_height)  # h_s, beside the U_s update
+WAKE_CODE = (shelter.exposure_at, cells.wake_strip, shelter.mark_wake, shelter.mark_previous_wakes,
+             shelter.update_mobile_exposures)
+LAYER_CODE = (layer.merged_thickness, surface.sort_by_height)  # h_s, beside the U_s update
 IMPACT_CODE = (collisions.strike_surface_grain, contacts.impact_on_static, geometry.support_normals)
 PAIR_CODE = (contacts.collide_mobile_pair,)
 

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from bedsim.engine.flow import make_flow
-from bedsim.engine.shelter import exposure_at, exposure_brute_force
-from bedsim.engine.transport import mark_wake
+from bedsim.engine.shelter import exposure_at, exposure_brute_force, mark_wake
 
 from engine_helpers import scene
 
@@ -84,7 +83,7 @@ def test_cell_grid_exposure_equals_the_all_pairs_product(shelter_length):
 
 @pytest.mark.parametrize("height", [0.0, 1.0])
 def test_a_grain_s_wake_marks_every_surface_exposure_it_changes(height):
-    # the run's own marking (transport.mark_wake), every grain taken as a surface grain
+    # the run's own marking (shelter.mark_wake), every grain taken as a surface grain
     rng = np.random.default_rng(4)
     n, length = 500, 0.06
     d = rng.uniform(0.002, 0.008, n)

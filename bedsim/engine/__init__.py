@@ -14,8 +14,9 @@ together), ``deposition`` (holding, deposition and release), ``jam`` (the jam ru
 slow groups).
 
 Around it: ``drag`` (sphere drag laws and the stiff-stable velocity update), ``step``
-(one kick-drift-kick step and the settling loop), ``shelter`` (wakes and exposure),
-``layer`` (the saltation-layer fluid), ``surface`` (hold ranges of surface grains),
+(one kick-drift-kick step and the settling loop), ``shelter`` (wakes and exposure, and
+the wakes marked each step), ``layer`` (the saltation-layer fluid), ``surface`` (the bed
+surface: membership, the grains flagged for a new exposure or hold range, hold ranges),
 ``transport`` (the coupled step of bed, grains and flow), ``bed_checks`` (held and
 unheld grains of a stored bed), ``profile`` (the cycle counter around each part of a
 step, for ``make bench``).

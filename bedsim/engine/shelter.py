@@ -8,6 +8,12 @@ when rho <= (d_i / 2)(1 - xi / L_i); there the wake scales the flow by f_i = xi 
 elsewhere f_i = 1. The exposure is the product E(p) = prod_{i != p} f_i(p), evaluated at
 grain centres. x and y are periodic; a wake longer than the domain is cut at one
 period (xi is taken in [0, Lx)).
+
+In a run only the exposures that can have changed are computed again: every moving
+grain's, each step (``update_mobile_exposures``), and those of the static surface
+grains a moving grain's wake reaches after the drift or reached before it
+(``mark_wakes``, ``mark_previous_wakes``), which are flagged for the update
+(``surface.flag``).
 """
 
 from __future__ import annotations
@@ -17,9 +23,10 @@ import math
 import numpy as np
 
 from bedsim.codes import MOBILE
-from bedsim.engine.cells import cell_coordinates, wake_strip
+from bedsim.engine.cells import cell_coordinates, streamwise_cells, wake_strip
 from bedsim.engine.geometry import minimum_image, periodic_offset
 from bedsim.engine.jit import kernel
+from bedsim.engine.surface import flag
 
 
 @kernel
@@ -97,3 +104,71 @@ def exposure_brute_force(pos, diameter, length_x, length_y, shelter_length, heig
     if casters is not None:
         f[:, ~np.asarray(casters, dtype=bool)] = 1.0
     return f.prod(axis=1)
+
+
+@kernel
+def mark_wake(g, f, source):
+    """Flag the static surface grains inside grain ``source``'s wake cone for new exposure."""
+    if f.shelter_length <= 0.0:
+        return
+    d = g.diameter[source]
+    reach = int(math.ceil(f.shelter_length * d / g.geometry[0]))
+    cells = np.empty(9 * (reach + 1), dtype=np.int64)
+    lx, ly = g.geometry[3], g.geometry[4]
+    xs, ys, zs = g.pos[source, 0], g.pos[source, 1], g.pos[source, 2]
+    lift = 0.5 * f.exposure_height
+    if lift == 0.0:
+        m = wake_strip(g.cell[source], ys, zs, g.geometry, g.dims, 0, reach, cells)
+    else:
+        # a grain's centre lies up to a radius below the point where its exposure is taken
+        m = streamwise_cells(g.cell[source], g.dims, 0, reach, cells)
+    half = 0.5 * d
+    for q in range(m):
+        j = g.head[cells[q]]
+        while j >= 0:
+            dz = g.pos[j, 2] + lift * g.diameter[j] - zs
+            # a grain farther than d / 2 off the axis in z or y is outside the cone
+            if f.in_surface[j] and not f.wake_listed[j] and -half <= dz <= half:
+                dy = minimum_image(g.pos[j, 1] - ys, ly)
+                if -half <= dy <= half:
+                    xi = periodic_offset(g.pos[j, 0] - xs, lx)
+                    if wake_factor(xi, math.sqrt(dy * dy + dz * dz), d, f.shelter_length) < 1.0:
+                        flag(f, j, False, True)
+                        f.wake_listed[j] = True
+                        f.wake_list[f.n_wake[0]] = j
+                        f.n_wake[0] += 1
+            j = g.nxt[j]
+
+
+@kernel
+def mark_wakes(g, f):
+    """``mark_wake`` for every moving grain, after the drift; the grains found are kept
+    in f.wake_list (each once) for ``mark_previous_wakes``."""
+    for k in range(g.n_mobile[0]):
+        mark_wake(g, f, g.mobile[k])
+
+
+@kernel
+def mark_previous_wakes(g, f):
+    """Before the drift: flag again the grains that lay in the wakes of the moving
+    grains after the last drift. Positions have not changed since, so these are the
+    grains in the wakes where the moving grains are now, whose exposure changes as
+    they move away. Grains that started moving since are booked by ``mark_around``."""
+    for k in range(f.n_wake[0]):
+        j = f.wake_list[k]
+        f.wake_listed[j] = False
+        if f.in_surface[j]:
+            flag(f, j, False, True)
+    f.n_wake[0] = 0
+
+
+@kernel
+def update_mobile_exposures(g, f):
+    """Exposure of every moving grain at its present position."""
+    if f.shelter_length <= 0.0:
+        return
+    for k in range(g.n_mobile[0]):
+        i = g.mobile[k]
+        g.exposure[i] = exposure_at(g.pos, g.diameter, g.in_play, g.head, g.nxt, g.cell, g.geometry,
+                                    g.dims, i, f.shelter_length, f.d_max, f.exposure_height,
+                                    f.exposed_casters, f.in_surface, g.state)

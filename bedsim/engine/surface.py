@@ -1,4 +1,4 @@
-"""Static grains under the flow: how much drag each surface grain can bear (docs/model.md: entrainment and deposition).
+"""The bed surface: which static grains the flow reaches, and how much drag each can bear (docs/model.md: entrainment and deposition).
 
 A static grain at rest feels its submerged weight and the drag of the local flow
 u_f = E U_s along +x. Per unit fluid mass of its volume that force is
@@ -9,15 +9,27 @@ a segment [a_lo, a_hi] (a_lo > 0 for a grain that leans downstream on a neighbou
 needs the push to stay): ``hold_range`` finds both ends in closed form, once per grain
 and again only when a neighbour comes or goes, and the per-step entrainment test is a
 comparison of the drag with them.
+
+The surface itself: a surface grain is static, entrainable, carries no grain and has no
+static grain over it (``is_surface_grain``); the list is built once (``rebuild_surface``)
+and kept up to date around every grain that comes or goes (``refresh_column``). Grains
+whose hold range or exposure must be computed again are flagged (``flag``; with
+sheltering, everything downstream of a grain that came, went or began or ceased to cast
+a wake: ``flag_downstream``).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from bedsim.engine.cells import cell_coordinates, streamwise_cells
 from bedsim.engine.contacts import MAX_CONTACTS, cone_fit, is_held
 from bedsim.engine.deposition import static_contacts
+from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jit import kernel
+from bedsim.engine.state import STATIC
 
 UNBOUNDED_TOLERANCE = 1e-9
 """Relative residual below which -x is taken to lie in the contact cone (1)."""
@@ -83,3 +95,141 @@ def hold_range(g, p, i):
     owners = np.empty(MAX_CONTACTS, dtype=np.int64)
     m = static_contacts(g, p, i, normals, owners)
     return streamwise_hold_range(normals, m, -p.buoyancy[2] * p.inertia, p.hold_tolerance)
+
+
+COLUMN_DEPTH = 2
+"""Cell layers (each d_max deep) below a grain that came or went in which surface
+membership is looked at again (1): a grain deeper than that under it is covered by
+others too."""
+
+
+@kernel
+def flag(f, j, hold, exposure):
+    """Mark grain ``j`` for a new hold limit and/or exposure at the next update."""
+    if hold:
+        f.hold_dirty[j] = True
+    if exposure:
+        f.exposure_dirty[j] = True
+    if not f.dirty_listed[j]:
+        f.dirty_listed[j] = True
+        f.dirty[f.n_dirty[0]] = j
+        f.n_dirty[0] += 1
+
+
+@kernel
+def flag_downstream(g, f, c):
+    """Flag for a new exposure every grain that grain ``c``'s wake can reach (with
+    sheltering): c came, went or began or ceased to cast a wake."""
+    if f.features.sheltering is not None and f.shelter_length > 0.0:
+        reach = int(math.ceil(f.shelter_length * g.diameter[c] / g.geometry[0]))
+        cells = np.empty(9 * (reach + 2), dtype=np.int64)
+        m = streamwise_cells(g.cell[c], g.dims, 1, reach, cells)
+        for q in range(m):
+            j = g.head[cells[q]]
+            while j >= 0:
+                flag(f, j, False, True)
+                j = g.nxt[j]
+
+
+@kernel
+def covered(g, i):
+    """True when a static grain lies over grain ``i``: its centre is above i's top and
+    its disc in plan view (of its own radius) covers the vertical through i's centre.
+    A neighbour beside i, even a higher one, does not cover it."""
+    ncx, ncy, ncz = g.dims[0], g.dims[1], g.dims[2]
+    ix, iy, iz = cell_coordinates(g.cell[i], g.dims)
+    lx, ly = g.geometry[3], g.geometry[4]
+    xi, yi = g.pos[i, 0], g.pos[i, 1]
+    top = g.pos[i, 2] + 0.5 * g.diameter[i]
+    for jz in range(iz, ncz):
+        for dy in range(-1, 2):
+            jy = (iy + dy) % ncy
+            for dx in range(-1, 2):
+                jx = (ix + dx) % ncx
+                j = g.head[(jz * ncy + jy) * ncx + jx]
+                while j >= 0:
+                    if j != i and g.state[j] == STATIC and g.pos[j, 2] > top:
+                        rx = minimum_image(g.pos[j, 0] - xi, lx)
+                        ry = minimum_image(g.pos[j, 1] - yi, ly)
+                        r = 0.5 * g.diameter[j]
+                        if rx * rx + ry * ry < r * r:
+                            return True
+                    j = g.nxt[j]
+    return False
+
+
+@kernel
+def is_surface_grain(g, f, i):
+    """A bed-surface grain: static, entrainable, nothing rests on it (paper sec. 2a) and
+    no static grain lies over it (``covered``): a grain caged inside the packing with
+    nothing resting on it is buried all the same, and the flow does not reach it."""
+    if not (g.in_play[i] and g.state[i] == STATIC and f.entrainable[i] and g.n_carried[i] == 0):
+        return False
+    return not covered(g, i)
+
+
+@kernel
+def set_surface(g, f, i, on):
+    """Add grain ``i`` to the surface list (flagged for a hold range and an exposure) or
+    remove it."""
+    if on and not f.in_surface[i]:
+        f.in_surface[i] = True
+        f.surface_where[i] = f.n_surface[0]
+        f.surface[f.n_surface[0]] = i
+        f.n_surface[0] += 1
+        f.surface_dirty[0] = True
+        flag(f, i, True, True)
+        if f.exposed_casters:
+            flag_downstream(g, f, i)  # it casts a wake now
+    elif not on and f.in_surface[i]:
+        f.in_surface[i] = False
+        k = f.surface_where[i]
+        last = f.surface[f.n_surface[0] - 1]
+        f.surface[k] = last
+        f.surface_where[last] = k
+        f.surface_where[i] = -1
+        f.n_surface[0] -= 1
+        f.surface_dirty[0] = True
+        if f.exposed_casters and g.state[i] == STATIC:
+            flag_downstream(g, f, i)  # buried, it casts no wake any more
+
+
+@kernel
+def refresh_column(g, f, c):
+    """Grain ``c`` came or went: look again at grain c and at every static grain in the
+    3 x 3 cell columns down to COLUMN_DEPTH layers below it (its supports lose or gain
+    its load; those under it lose or gain its cover)."""
+    set_surface(g, f, c, is_surface_grain(g, f, c))
+    ncx, ncy = g.dims[0], g.dims[1]
+    ix, iy, iz = cell_coordinates(g.cell[c], g.dims)
+    for jz in range(max(0, iz - COLUMN_DEPTH), iz + 1):
+        for dy in range(-1, 2):
+            jy = (iy + dy) % ncy
+            for dx in range(-1, 2):
+                jx = (ix + dx) % ncx
+                j = g.head[(jz * ncy + jy) * ncx + jx]
+                while j >= 0:
+                    if g.state[j] == STATIC and f.entrainable[j]:
+                        set_surface(g, f, j, is_surface_grain(g, f, j))
+                    j = g.nxt[j]
+
+
+@kernel
+def rebuild_surface(g, f):
+    """Decide every grain's surface membership afresh (before the first step)."""
+    for i in range(g.diameter.shape[0]):
+        set_surface(g, f, i, is_surface_grain(g, f, i))
+
+
+@kernel
+def sort_by_height(g, f):
+    """Order f.by_height (positions in the surface list) by grain height, when stale."""
+    if not f.surface_dirty[0]:
+        return
+    ns = f.n_surface[0]
+    for k in range(ns):
+        f.scratch_z[k] = g.pos[f.surface[k], 2]
+    order = np.argsort(f.scratch_z[:ns])
+    for k in range(ns):
+        f.by_height[k] = order[k]
+    f.surface_dirty[0] = False

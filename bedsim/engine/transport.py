@@ -32,12 +32,7 @@ import math
 
 import numpy as np
 
-from bedsim.engine.cells import (
-    cell_coordinates,
-    neighbour_cells,
-    streamwise_cells,
-    wake_strip,
-)
+from bedsim.engine.cells import neighbour_cells
 from bedsim.engine.deposition import release_static
 from bedsim.engine.drift import drift
 from bedsim.engine.enduring import resolve_enduring_contacts
@@ -51,7 +46,6 @@ from bedsim.engine.flow import (
     A_STEPS,
     A_VOLUME_FLUX,
 )
-from bedsim.engine.geometry import minimum_image, periodic_offset
 from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.jit import kernel
 from bedsim.engine.layer import layer_velocity_step, merged_thickness, streamwise_drag
@@ -67,89 +61,14 @@ from bedsim.engine.profile import (
     tick,
     tock,
 )
-from bedsim.engine.shelter import exposure_at, wake_factor
+from bedsim.engine.shelter import exposure_at, mark_previous_wakes, mark_wakes, update_mobile_exposures
 from bedsim.engine.state import C_ENTRAIN_DRAG, C_STEPS, MOBILE, STATIC
 from bedsim.engine.step import kick_all
-from bedsim.engine.surface import hold_range
+from bedsim.engine.surface import flag, flag_downstream, hold_range, rebuild_surface, refresh_column, sort_by_height
 
 HOLD_MARGIN = 1.0 + 1e-6
 """A push beyond the hold range by less than this factor does not entrain (1): the
 deposition test accepts the same small residual, so a grain just deposited stays."""
-
-
-COLUMN_DEPTH = 2
-"""Cell layers (each d_max deep) below a grain that came or went in which surface
-membership is looked at again (1): a grain deeper than that under it is covered by
-others too."""
-
-
-@kernel
-def flag(f, j, hold, exposure):
-    """Mark grain ``j`` for a new hold limit and/or exposure at the next update."""
-    if hold:
-        f.hold_dirty[j] = True
-    if exposure:
-        f.exposure_dirty[j] = True
-    if not f.dirty_listed[j]:
-        f.dirty_listed[j] = True
-        f.dirty[f.n_dirty[0]] = j
-        f.n_dirty[0] += 1
-
-
-@kernel
-def mark_wake(g, f, source):
-    """Flag the static surface grains inside grain ``source``'s wake cone for new exposure."""
-    if f.shelter_length <= 0.0:
-        return
-    d = g.diameter[source]
-    reach = int(math.ceil(f.shelter_length * d / g.geometry[0]))
-    cells = np.empty(9 * (reach + 1), dtype=np.int64)
-    lx, ly = g.geometry[3], g.geometry[4]
-    xs, ys, zs = g.pos[source, 0], g.pos[source, 1], g.pos[source, 2]
-    lift = 0.5 * f.exposure_height
-    if lift == 0.0:
-        m = wake_strip(g.cell[source], ys, zs, g.geometry, g.dims, 0, reach, cells)
-    else:
-        # a grain's centre lies up to a radius below the point where its exposure is taken
-        m = streamwise_cells(g.cell[source], g.dims, 0, reach, cells)
-    half = 0.5 * d
-    for q in range(m):
-        j = g.head[cells[q]]
-        while j >= 0:
-            dz = g.pos[j, 2] + lift * g.diameter[j] - zs
-            # a grain farther than d / 2 off the axis in z or y is outside the cone
-            if f.in_surface[j] and not f.wake_listed[j] and -half <= dz <= half:
-                dy = minimum_image(g.pos[j, 1] - ys, ly)
-                if -half <= dy <= half:
-                    xi = periodic_offset(g.pos[j, 0] - xs, lx)
-                    if wake_factor(xi, math.sqrt(dy * dy + dz * dz), d, f.shelter_length) < 1.0:
-                        flag(f, j, False, True)
-                        f.wake_listed[j] = True
-                        f.wake_list[f.n_wake[0]] = j
-                        f.n_wake[0] += 1
-            j = g.nxt[j]
-
-
-@kernel
-def mark_wakes(g, f):
-    """``mark_wake`` for every moving grain, after the drift; the grains found are kept
-    in f.wake_list (each once) for ``mark_previous_wakes``."""
-    for k in range(g.n_mobile[0]):
-        mark_wake(g, f, g.mobile[k])
-
-
-@kernel
-def mark_previous_wakes(g, f):
-    """Before the drift: flag again the grains that lay in the wakes of the moving
-    grains after the last drift. Positions have not changed since, so these are the
-    grains in the wakes where the moving grains are now, whose exposure changes as
-    they move away. Grains that started moving since are booked by ``mark_around``."""
-    for k in range(f.n_wake[0]):
-        j = f.wake_list[k]
-        f.wake_listed[j] = False
-        if f.in_surface[j]:
-            flag(f, j, False, True)
-    f.n_wake[0] = 0
 
 
 @kernel
@@ -171,21 +90,6 @@ def mark_around(g, p, f, c):
 
 
 @kernel
-def flag_downstream(g, f, c):
-    """Flag for a new exposure every grain that grain ``c``'s wake can reach (with
-    sheltering): c came, went or began or ceased to cast a wake."""
-    if f.features.sheltering is not None and f.shelter_length > 0.0:
-        reach = int(math.ceil(f.shelter_length * g.diameter[c] / g.geometry[0]))
-        cells = np.empty(9 * (reach + 2), dtype=np.int64)
-        m = streamwise_cells(g.cell[c], g.dims, 1, reach, cells)
-        for q in range(m):
-            j = g.head[cells[q]]
-            while j >= 0:
-                flag(f, j, False, True)
-                j = g.nxt[j]
-
-
-@kernel
 def process_changed(g, p, f):
     """Book every grain listed in g.changed (deposited or entrained) and clear the list."""
     for k in range(g.n_changed[0]):
@@ -193,110 +97,6 @@ def process_changed(g, p, f):
         mark_around(g, p, f, c)
         g.changed_flags[c] = False
     g.n_changed[0] = 0
-
-
-@kernel
-def covered(g, i):
-    """True when a static grain lies over grain ``i``: its centre is above i's top and
-    its disc in plan view (of its own radius) covers the vertical through i's centre.
-    A neighbour beside i, even a higher one, does not cover it."""
-    ncx, ncy, ncz = g.dims[0], g.dims[1], g.dims[2]
-    ix, iy, iz = cell_coordinates(g.cell[i], g.dims)
-    lx, ly = g.geometry[3], g.geometry[4]
-    xi, yi = g.pos[i, 0], g.pos[i, 1]
-    top = g.pos[i, 2] + 0.5 * g.diameter[i]
-    for jz in range(iz, ncz):
-        for dy in range(-1, 2):
-            jy = (iy + dy) % ncy
-            for dx in range(-1, 2):
-                jx = (ix + dx) % ncx
-                j = g.head[(jz * ncy + jy) * ncx + jx]
-                while j >= 0:
-                    if j != i and g.state[j] == STATIC and g.pos[j, 2] > top:
-                        rx = minimum_image(g.pos[j, 0] - xi, lx)
-                        ry = minimum_image(g.pos[j, 1] - yi, ly)
-                        r = 0.5 * g.diameter[j]
-                        if rx * rx + ry * ry < r * r:
-                            return True
-                    j = g.nxt[j]
-    return False
-
-
-@kernel
-def is_surface_grain(g, f, i):
-    """A bed-surface grain: static, entrainable, nothing rests on it (paper sec. 2a) and
-    no static grain lies over it (``covered``): a grain caged inside the packing with
-    nothing resting on it is buried all the same, and the flow does not reach it."""
-    if not (g.in_play[i] and g.state[i] == STATIC and f.entrainable[i] and g.n_carried[i] == 0):
-        return False
-    return not covered(g, i)
-
-
-@kernel
-def set_surface(g, f, i, on):
-    """Add grain ``i`` to the surface list (flagged for a hold range and an exposure) or
-    remove it."""
-    if on and not f.in_surface[i]:
-        f.in_surface[i] = True
-        f.surface_where[i] = f.n_surface[0]
-        f.surface[f.n_surface[0]] = i
-        f.n_surface[0] += 1
-        f.surface_dirty[0] = True
-        flag(f, i, True, True)
-        if f.exposed_casters:
-            flag_downstream(g, f, i)  # it casts a wake now
-    elif not on and f.in_surface[i]:
-        f.in_surface[i] = False
-        k = f.surface_where[i]
-        last = f.surface[f.n_surface[0] - 1]
-        f.surface[k] = last
-        f.surface_where[last] = k
-        f.surface_where[i] = -1
-        f.n_surface[0] -= 1
-        f.surface_dirty[0] = True
-        if f.exposed_casters and g.state[i] == STATIC:
-            flag_downstream(g, f, i)  # buried, it casts no wake any more
-
-
-@kernel
-def refresh_column(g, f, c):
-    """Grain ``c`` came or went: look again at grain c and at every static grain in the
-    3 x 3 cell columns down to COLUMN_DEPTH layers below it (its supports lose or gain
-    its load; those under it lose or gain its cover)."""
-    set_surface(g, f, c, is_surface_grain(g, f, c))
-    ncx, ncy = g.dims[0], g.dims[1]
-    ix, iy, iz = cell_coordinates(g.cell[c], g.dims)
-    for jz in range(max(0, iz - COLUMN_DEPTH), iz + 1):
-        for dy in range(-1, 2):
-            jy = (iy + dy) % ncy
-            for dx in range(-1, 2):
-                jx = (ix + dx) % ncx
-                j = g.head[(jz * ncy + jy) * ncx + jx]
-                while j >= 0:
-                    if g.state[j] == STATIC and f.entrainable[j]:
-                        set_surface(g, f, j, is_surface_grain(g, f, j))
-                    j = g.nxt[j]
-
-
-@kernel
-def rebuild_surface(g, f):
-    """Decide every grain's surface membership afresh (before the first step)."""
-    for i in range(g.diameter.shape[0]):
-        set_surface(g, f, i, is_surface_grain(g, f, i))
-
-
-@kernel
-def sort_by_height(g, f):
-    """Order f.by_height (positions in the surface list) by grain height, when stale."""
-    if not f.surface_dirty[0]:
-        return
-    ns = f.n_surface[0]
-    for k in range(ns):
-        f.scratch_z[k] = g.pos[f.surface[k], 2]
-    order = np.argsort(f.scratch_z[:ns])
-    for k in range(ns):
-        f.by_height[k] = order[k]
-    f.surface_dirty[0] = False
 
 
 @kernel
@@ -321,18 +121,6 @@ def update_flagged(g, p, f, moving_too):
         f.hold_dirty[j] = False
         f.dirty_listed[j] = False
     f.n_dirty[0] = 0
-
-
-@kernel
-def update_mobile_exposures(g, f):
-    """Exposure of every moving grain at its present position."""
-    if f.shelter_length <= 0.0:
-        return
-    for k in range(g.n_mobile[0]):
-        i = g.mobile[k]
-        g.exposure[i] = exposure_at(g.pos, g.diameter, g.in_play, g.head, g.nxt, g.cell, g.geometry,
-                                    g.dims, i, f.shelter_length, f.d_max, f.exposure_height,
-                                    f.exposed_casters, f.in_surface, g.state)
 
 
 @kernel
