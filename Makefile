@@ -42,6 +42,7 @@ bench: $(STAMP)
 	$(PY) -m bedsim.bench_contacts
 	$(PY) -m bedsim.bench_transport
 	$(PY) -m bedsim.bench_profile
+	$(PY) -m bedsim.bench_yade
 
 demo: $(STAMP)
 	$(BEDSIM) run configs/demo.toml --out runs/demo --overwrite

@@ -125,24 +125,64 @@ def measure(scene: str, tau: float, spin_up: float, measured: float, bed: dict, 
     measured stretch in turns from one state, and the figures of both are returned
     (``variant_*`` keys, and ``variant_ratio``: variant cost per step over the scene's).
     """
+    return measure_config(_config(scene, tau, bed, shelter), spin_up, measured, comparison)
+
+
+IDLE_STRESS = 1e-3
+"""Bed shear stress (Pa) of the step timed with nothing moving: far below any threshold."""
+
+
+def _idle_step(config, stored, steps: int) -> tuple[float, float]:
+    """Wall microseconds per step of ``config``'s scene over ``stored`` at IDLE_STRESS,
+    where no grain moves (the step's fixed cost), and the moving grains per step there
+    (0 on a settled bed); compiles the step on its first call."""
+    from bedsim.run.scene import build_scene
+    from bedsim.run.simulation import Simulation
+
+    flow = {**config.flow.model_dump(), "shear_stress": IDLE_STRESS, "tau_star": None}
+    idle = type(config).model_validate({**config.model_dump(), "flow": flow})
+    sc = build_scene(idle, stored.arrays, stored.spec)
+    Simulation.stretch(sc, 1).run()  # compile
+    wall, moving = _timed(sc, steps)
+    return 1e6 * wall / steps, moving / steps
+
+
+def measure_config(config, spin_up: float, measured: float, comparison: str | None = None,
+                   idle_steps: int = 0) -> dict:
+    """Time the transport of run config ``config`` in this process (see `measure`): spin
+    up ``spin_up`` simulated seconds from the bed at rest, then time ``measured``.
+    idle_steps > 0 first times that many steps with nothing moving (``idle_step_us``,
+    ``idle_moving_grains``). Besides the costs, the figures hold the events per step
+    (collisions of every kind, cell crossings and stale events), those past the
+    per-step cap and the wall time per event, over the timed stretch (not for a
+    comparison)."""
     from dataclasses import replace
 
+    from bedsim.bench import events_of
+    from bedsim.engine.state import counters_dict
     from bedsim.run.bedsource import obtain_bed
     from bedsim.run.scene import build_scene
     from bedsim.run.simulation import Simulation
 
-    config = _config(scene, tau, bed, shelter)
     stored = obtain_bed(config, say=lambda text: print(text, file=sys.stderr))
+    figures: dict = {}
+    if idle_steps > 0:
+        figures["idle_step_us"], figures["idle_moving_grains"] = _idle_step(config, stored, idle_steps)
     sc = build_scene(config, stored.arrays, stored.spec)
     g, p, f = sc.grains, sc.physics, sc.flow
     dt = p.time_step
     Simulation.stretch(sc, 1).run()  # compile
     Simulation.stretch(sc, max(1, round(spin_up / dt)) - 1).run()
     steps = max(1, round(measured / dt))
-    figures = {"tau_star": sc.tau_star, "n_grains": int(stored.arrays.n_grains),
-               "surface_grains": int(f.n_surface[0])}
+    figures.update(tau_star=sc.tau_star, n_grains=int(stored.arrays.n_grains),
+                   surface_grains=int(f.n_surface[0]))
     if comparison is None:
+        g.counters[:] = 0
         wall, moving = _timed(sc, steps)
+        counts = counters_dict(g)
+        figures.update(events_per_step=events_of(counts, prefix="") / steps,
+                       capped_per_step=counts["event_cap_hits"] / steps,
+                       wall_per_event_us=1e6 * wall / max(events_of(counts, prefix=""), 1))
     else:
         from bedsim.engine.features import flow_switches, grain_switches
 
@@ -175,9 +215,22 @@ def measure(scene: str, tau: float, spin_up: float, measured: float, bed: dict, 
     return figures
 
 
+def measure_in_child(config, spin_up: float, measured: float, idle_steps: int = 0) -> dict | str:
+    """`measure_config` of RunConfig ``config`` in a child process of its own (so that its
+    peak memory is its own): its figures, or the last line of its error."""
+    return _child(["--config-case", json.dumps([config.model_dump(mode="json"), spin_up, measured,
+                                                idle_steps])])
+
+
 def _run_case(job: list) -> dict | str:
     """One case in a child process: its figures, or the last line of its error."""
-    done = subprocess.run([sys.executable, "-m", "bedsim.bench_transport", "--case", json.dumps(job)],
+    return _child(["--case", json.dumps(job)])
+
+
+def _child(arguments: list[str]) -> dict | str:
+    """``python -m bedsim.bench_transport ARGUMENTS`` in a child process: the figures it
+    prints last, or the last line of its error."""
+    done = subprocess.run([sys.executable, "-m", "bedsim.bench_transport", *arguments],
                           capture_output=True, text=True, check=False)
     if done.returncode != 0:
         return f"failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1:]}"
@@ -213,9 +266,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--small", action="store_true", help="Small stand-in beds (a look, not a measurement).")
     parser.add_argument("--only", help="Run only the cases whose name contains this text.")
     parser.add_argument("--case", help=argparse.SUPPRESS)
+    parser.add_argument("--config-case", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.case is not None:
         print(json.dumps(measure(*json.loads(args.case))))
+        return 0
+    if args.config_case is not None:
+        from bedsim.config.run_models import RunConfig
+
+        data, spin_up, measured, idle_steps = json.loads(args.config_case)
+        print(json.dumps(measure_config(RunConfig.model_validate(data), spin_up, measured, None, idle_steps)))
         return 0
     shrink = 0.1 if args.quick else 1.0
     beds = SMALL_BEDS if args.small else BEDS
