@@ -154,8 +154,9 @@ def measure_config(config, spin_up: float, measured: float, comparison: str | No
     idle_steps > 0 first times that many steps with nothing moving (``idle_step_us``,
     ``idle_moving_grains``). Besides the costs, the figures hold the events per step
     (collisions of every kind, cell crossings and stale events), those past the
-    per-step cap and the wall time per event, over the timed stretch (not for a
-    comparison)."""
+    per-step cap, the wall time per event and the CPU seconds of this process per
+    simulated second (``cpu_per_sim_s``, what another job on the same core does not
+    inflate), over the timed stretch (not for a comparison)."""
     from dataclasses import replace
 
     from bedsim.bench import events_of
@@ -178,9 +179,13 @@ def measure_config(config, spin_up: float, measured: float, comparison: str | No
                    surface_grains=int(f.n_surface[0]))
     if comparison is None:
         g.counters[:] = 0
+        cpu = time.process_time()
         wall, moving = _timed(sc, steps)
+        cpu = time.process_time() - cpu
         counts = counters_dict(g)
-        figures.update(events_per_step=events_of(counts, prefix="") / steps,
+        figures.update(cpu_per_sim_s=cpu / (steps * dt), cpu_per_step_us=1e6 * cpu / steps,
+                       cpu_per_moving_step_us=1e6 * cpu / moving if moving else float("nan"),
+                       events_per_step=events_of(counts, prefix="") / steps,
                        capped_per_step=counts["event_cap_hits"] / steps,
                        wall_per_event_us=1e6 * wall / max(events_of(counts, prefix=""), 1))
     else:

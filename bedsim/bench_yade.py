@@ -7,7 +7,7 @@ kind. The target is TARGET_WALL_PER_SIM_S, fifty times faster than YADE's 26 s. 
 each tau* in TAU_STARS (the config's own tau* is replaced), in a child process of its
 own: a spin-up from the bed at rest (settled once into runs/beds/), then a timed
 stretch, compile excluded. Reported: wall s per simulated second against the target
-and against YADE, moving grains, events per step and those past the per-step cap,
+and against YADE, the process's CPU s per simulated second, moving grains, events per step and those past the per-step cap,
 the wall time per event and per moving grain-step, and peak memory.
 
 Run as ``python -m bedsim.bench_yade [--quick] [--spin-up S] [--duration S]``
@@ -55,13 +55,14 @@ def main(argv: list[str] | None = None) -> int:
     for tau_star in TAU_STARS:
         r = measure_in_child(config_at(tau_star), spin_up, duration)
         if isinstance(r, str):
-            columns.append([r] + [""] * 9)
+            columns.append([r] + [""] * 10)
             continue
         s_per_s = r["wall_per_sim_s"]
         columns.append([
             f"{r['n_grains']} ({r['surface_grains']})",
             f"{r['moving_grains']:.0f}",
             f"{s_per_s:.2f}",
+            f"{r['cpu_per_sim_s']:.2f}",
             f"{s_per_s / TARGET_WALL_PER_SIM_S:.1f}",
             f"{YADE_WALL_PER_SIM_S / s_per_s:.0f}",
             f"{r['events_per_step']:.0f}",
@@ -70,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['wall_per_moving_step_us']:.1f}",
             f"{r['peak_mib']:.0f}",
         ])
-    labels = ["grains (surface)", "moving grains", "wall s / simulated s",
+    labels = ["grains (surface)", "moving grains", "wall s / simulated s", "CPU s / simulated s",
               f"over the target of {TARGET_WALL_PER_SIM_S:g} s/s", f"times faster than YADE's {YADE_WALL_PER_SIM_S:g} s/s",
               "events / step", "past the cap / step", "wall per event (us)", "wall per moving grain-step (us)",
               "peak MiB"]
