@@ -11,9 +11,15 @@ from bedsim.engine.drag import (
     DRAG_STOKES,
     drag_cd_re,
     drag_coefficient,
+    drag_inertia,
     kick_velocity,
+    resting_drag_push,
     terminal_velocity,
 )
+from bedsim.engine.layer import streamwise_drag
+from bedsim.engine.state import M_SUPPLY
+from bedsim.engine.step import kick_all
+from tests.engine_helpers import WATER, physics, scene
 
 pytestmark = pytest.mark.physics
 S, CM, NU, G = 2.65, 0.5, 1.0e-6, 9.81
@@ -94,3 +100,90 @@ def test_stiff_fine_grain_update_is_stable_and_monotone():
         steps = np.diff(history)
         assert np.all(steps[1:] <= 1e-15)
         assert history[-1] == pytest.approx(ws, rel=1e-6)
+
+
+# the exposure scaling the drag (shelter.exposure_scales = "drag", eq. 2.1 as printed)
+
+
+@pytest.mark.parametrize("law", [DRAG_STOKES, DRAG_CLIFT_GAUVIN])
+@pytest.mark.parametrize("exposure", [0.2, 0.6])
+def test_a_drag_scaled_by_e_settles_where_e_times_the_drag_bears_the_weight(law, exposure):
+    d = 0.002
+    # E Cd Re Re = (s - 1) g 4 d^3 / (3 nu^2): the terminal speed of the drag law under g / E
+    ws = terminal_velocity(d, S, NU, G / exposure, law)
+    assert ws > terminal_velocity(d, S, NU, G, law)
+    relaxation = ws / -BUOY[2]
+    u = np.zeros(3)
+    for _ in range(4000):
+        kick_velocity(u, np.zeros(3), 0.01 * relaxation, d, NU, BUOY, drag_inertia(S + CM, exposure), law)
+    assert -u[2] == pytest.approx(ws, rel=5e-3)
+
+
+def test_a_stokes_drag_scaled_by_e_is_integrated_exactly_and_vanishes_at_e_zero():
+    d = 0.0005
+    g_eff = -BUOY[2]
+    for exposure in (0.25, 1.0):
+        k = exposure * 18.0 * NU / (d * d * (S + CM))
+        for h in (1e-5, 1e-3, 0.1):
+            u = np.zeros(3)
+            kick_velocity(u, np.zeros(3), h, d, NU, BUOY, drag_inertia(S + CM, exposure), DRAG_STOKES)
+            assert u[2] == pytest.approx(-(g_eff / k) * (1 - math.exp(-k * h)), rel=1e-12)
+    # fully sheltered: no drag at all, free fall in still water, streamwise speed kept
+    u = np.array([0.3, 0.0, 0.0])
+    kick_velocity(u, np.array([0.9, 0.0, 0.0]), 0.01, d, NU, BUOY, drag_inertia(S + CM, 0.0), DRAG_CLIFT_GAUVIN)
+    assert u[0] == pytest.approx(0.3, abs=1e-15) and u[2] == pytest.approx(-g_eff * 0.01, rel=1e-15)
+
+
+@pytest.mark.parametrize("scales_drag", [False, True])
+def test_each_reading_of_the_exposure_drives_a_grain_towards_its_own_fluid_velocity(scales_drag):
+    """Stokes drag, no weight, a grain at rest in a layer at U_s: u_x = u_f (1 - exp(-s k t))
+    with (u_f, s) = (E U_s, 1) when E scales the velocity, (U_s, E) when it scales the drag.
+    The kicks book the momentum they give as the supply."""
+    d, exposure, u_s, h = 0.004, 0.3, 0.5, 0.7
+    g = scene([(0.02, 0.02, 0.03)], [d], [True])
+    p = physics(law=DRAG_STOKES, exposure_scales_drag=scales_drag)._replace(buoyancy=np.zeros(3))
+    g.exposure[0] = exposure
+    g.layer_velocity[0] = u_s
+    kick_all(g, p, h)
+    k = 18.0 * NU / (d * d * (S + CM))
+    fluid, scale = (u_s, exposure) if scales_drag else (exposure * u_s, 1.0)
+    assert g.vel[0, 0] == pytest.approx(fluid * (1 - math.exp(-scale * k * h)), rel=1e-12)
+    assert g.momentum[M_SUPPLY] == pytest.approx(p.momentum_scale * g.mass[0] * g.vel[0, 0], rel=1e-14)
+
+
+@pytest.mark.parametrize("scales_drag", [False, True])
+def test_the_fluid_loses_the_drag_the_kick_gives_under_either_reading(scales_drag):
+    """The flow's drag on a moving grain (``streamwise_drag``, what eq. 2.4 takes from the
+    layer) is the rate at which the kick gives the grain momentum, added mass included."""
+    d, exposure, u_s = 0.004, 0.4, 0.8
+    p = physics(exposure_scales_drag=scales_drag)
+    g = scene([(0.02, 0.02, 0.03)], [d], [True])
+    g.vel[0] = (0.2, 0.03, -0.1)
+    g.exposure[0] = exposure
+    g.layer_velocity[0] = u_s
+    force, _ = streamwise_drag(d, exposure, *g.vel[0], u_s, WATER["fluid_density"], NU, DRAG_CLIFT_GAUVIN,
+                               scales_drag)
+    h = 1e-7
+    kick_all(g, p, h)
+    assert g.momentum[M_SUPPLY] / h == pytest.approx(force, rel=1e-5)
+    # the two readings differ: drag ~ E (U_s - u) |U_s - u| against (E U_s - u) |E U_s - u|
+    other, _ = streamwise_drag(d, exposure, *g.vel[0], u_s, WATER["fluid_density"], NU, DRAG_CLIFT_GAUVIN,
+                               not scales_drag)
+    assert abs(other - force) > 0.1 * abs(force)
+
+
+@pytest.mark.parametrize("scales_drag", [False, True])
+def test_the_push_on_a_grain_at_rest_is_the_flow_s_drag_on_it_per_unit_fluid_mass(scales_drag):
+    d, u_s = 0.004, 0.7
+    volume = math.pi / 6.0 * d**3
+    for exposure in (0.0, 0.3, 1.0):
+        force, _ = streamwise_drag(d, exposure, 0.0, 0.0, 0.0, u_s, WATER["fluid_density"], NU,
+                                   DRAG_CLIFT_GAUVIN, scales_drag)
+        push = resting_drag_push(exposure, u_s, d, NU, DRAG_CLIFT_GAUVIN, scales_drag)
+        assert push == pytest.approx(force / (WATER["fluid_density"] * volume), rel=1e-13, abs=1e-300)
+    full = resting_drag_push(1.0, u_s, d, NU, DRAG_CLIFT_GAUVIN, scales_drag)
+    half = resting_drag_push(0.5, u_s, d, NU, DRAG_CLIFT_GAUVIN, scales_drag)
+    if scales_drag:
+        assert half == pytest.approx(0.5 * full, rel=1e-14)  # drag ~ E
+    else:
+        assert 0.25 * full < half < 0.5 * full  # drag ~ E^2 Cd(E Re): between E^2 and E at this Re

@@ -49,6 +49,23 @@ def test_drag_slope_matches_finite_difference():
         assert slope == pytest.approx((fp - fm) / (2 * h), rel=1e-6)
 
 
+def test_with_the_exposure_scaling_the_drag_the_slope_matches_and_the_root_balances_tau0():
+    for ux in (0.0, 0.2, 1.5):
+        f1, slope = streamwise_drag(0.004, 0.7, ux, 0.05, -0.1, 0.9, RHO, NU, DRAG_CLIFT_GAUVIN, True)
+        h = 1e-6
+        fp, _ = streamwise_drag(0.004, 0.7, ux, 0.05, -0.1, 0.9 + h, RHO, NU, DRAG_CLIFT_GAUVIN, True)
+        fm, _ = streamwise_drag(0.004, 0.7, ux, 0.05, -0.1, 0.9 - h, RHO, NU, DRAG_CLIFT_GAUVIN, True)
+        assert slope == pytest.approx((fp - fm) / (2 * h), rel=1e-6)
+        full, _ = streamwise_drag(0.004, 1.0, ux, 0.05, -0.1, 0.9, RHO, NU, DRAG_CLIFT_GAUVIN)
+        assert f1 == pytest.approx(0.7 * full, rel=1e-14)  # E times the drag of an exposed grain
+    d, e = frozen_bed()
+    root = static_bed_layer_velocity(d, e, 10.0, 0.04, RHO, NU, DRAG_CLIFT_GAUVIN, True)
+    s, _ = static_bed_drag(d, e, root, RHO, NU, DRAG_CLIFT_GAUVIN, True)
+    assert s / 0.04 == pytest.approx(10.0, rel=1e-10)
+    # E >= E^2 Cd(E Re) / Cd(Re) for a drag whose Cd Re grows with Re: the bed grips harder
+    assert root < static_bed_layer_velocity(d, e, 10.0, 0.04, RHO, NU, DRAG_CLIFT_GAUVIN)
+
+
 NONE = np.zeros(0)
 
 

@@ -179,6 +179,11 @@ BAD_RUNS: list[tuple[str, str, str]] = [
         "shelter.length = -1.0: must be a finite number >= 0 and <= 64 (1)",
     ),
     (
+        "unknown exposure reading",
+        '[shelter]\nexposure_scales = "lift"\n',
+        'shelter.exposure_scales = "lift": must be one of "velocity", "drag"',
+    ),
+    (
         "output interval above duration",
         "[run]\nduration = 1.0\noutput_interval = 2.0\n",
         "run.output_interval = 2.0: must be <= duration = 1.0 (s)",

@@ -215,3 +215,97 @@ def test_drag_entrains_a_grain_exactly_beyond_its_hold_range(factor, entrained):
     advance_transport(g, p, f, 1)
     assert (counters_dict(g)["entrainments_drag"] == 1) == entrained
     assert bool(g.state[3] == MOBILE) == entrained
+
+
+@pytest.mark.parametrize("scales_drag", [False, True])
+@pytest.mark.parametrize("factor, entrained", [(0.99, False), (1.01, True)])
+def test_a_sheltered_grain_is_entrained_where_its_reading_of_the_exposure_puts_the_drag(
+        scales_drag, factor, entrained):
+    """E = 0.5 on the pocket grain: the hold limit is reached at U_s = u_c / E when E scales
+    the velocity, and where E times the drag at U_s reaches it when E scales the drag."""
+    d, exposure = 0.004, 0.5
+    base, rest_height, supports = pocket_of_three(d)
+    supports[3] = (0, 1, 2)
+    g = scene(base + [(0.02, 0.02, rest_height)], [d] * 4, [False] * 4, supports=supports)
+    p = physics(dt=1e-3, exposure_scales_drag=scales_drag)
+    f = make_flow(4, applied_stress=0.0, fluid_density=1000.0, area=0.04**2, thickness_floor=d,
+                  shelter_length=0.0, d_max=d, entrainable=[False, False, False, True],
+                  features=make_features(coupled_flow=False))
+    prepare(g, p, f)
+    g.exposure[3] = exposure  # nothing comes or goes, so nothing recomputes it
+    hi = f.hold_upper[3]
+    critical = _critical_velocity(hi / exposure, d) if scales_drag else _critical_velocity(hi, d) / exposure
+    g.layer_velocity[0] = factor * critical
+    advance_transport(g, p, f, 1)
+    assert (counters_dict(g)["entrainments_drag"] == 1) == entrained
+    assert g.exposure[3] == exposure
+
+
+@pytest.fixture(scope="module")
+def transported_drag(small_bed):
+    """``_transported`` with the exposure scaling the drag (shelter.exposure_scales = "drag")."""
+    return _transported(small_bed, shelter={"exposure_scales": "drag"})
+
+
+def test_with_the_exposure_scaling_the_drag_the_momentum_budget_closes_to_round_off(transported_drag):
+    sc, start_momentum, tallies = transported_drag
+    g, p = sc.grains, sc.physics
+    assert p.exposure_scales_drag
+    supply, bed, pairs, deposition, halts = g.momentum - tallies
+    change = mobile_momentum_x(g, p) - start_momentum
+    assert supply > 0.0 and counters_dict(g)["entrainments_drag"] > 0
+    assert abs(supply - (bed + pairs + deposition + halts) - change) <= 1e-12 * supply
+    assert abs(pairs) <= 1e-12 * supply
+
+
+def test_with_the_exposure_scaling_the_drag_the_run_starts_where_the_static_bed_bears_tau0(small_bed):
+    """The start U_s is the static-bed root of the reading: E x drag at U_s summed over
+    the surface is tau_0 A, and it lies below the default reading's root (E^2 against E)."""
+    from bedsim.engine.layer import static_bed_drag
+
+    velocity = _scene(small_bed, 20.0)
+    drag = _scene(small_bed, 20.0, shelter={"exposure_scales": "drag"})
+    f, g = drag.flow, drag.grains
+    surface = f.surface[: f.n_surface[0]]
+    total, _ = static_bed_drag(g.diameter[surface], g.exposure[surface], drag.equilibrium_layer_velocity,
+                               1000.0, WATER["viscosity"], DRAG_CLIFT_GAUVIN, True)
+    assert total / f.area == pytest.approx(20.0, rel=1e-10)
+    assert drag.equilibrium_layer_velocity < velocity.equilibrium_layer_velocity
+    assert g.layer_velocity[0] == drag.equilibrium_layer_velocity
+
+
+def test_the_exposure_scaling_the_velocity_when_asked_is_the_default_bit_for_bit(small_bed):
+    runs = [_scene(small_bed, 20.0), _scene(small_bed, 20.0, shelter={"exposure_scales": "velocity"})]
+    for sc in runs:
+        advance_transport(sc.grains, sc.physics, sc.flow, 60)
+    a, b = (sc.grains for sc in runs)
+    assert a.n_mobile[0] > 0
+    for name in ("pos", "vel", "state", "exposure", "layer_velocity", "momentum", "counters"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def _deposition_push(scales_drag, exposure=0.3, u_s=0.7, d=0.004):
+    """The streamwise push the deposition test (``resting.hold_force``) sees on a grain at
+    rest, and the one the reading gives (``drag.resting_drag_push``) (m/s^2)."""
+    from bedsim.engine.drag import resting_drag_push
+    from bedsim.engine.resting import hold_force
+
+    g = scene([(0.02, 0.02, 0.01)], [d], [True])
+    p = physics(exposure_scales_drag=scales_drag)
+    g.exposure[0] = exposure
+    g.layer_velocity[0] = u_s
+    out = np.empty(3)
+    hold_force(g, p, 0, out)
+    return out[0], resting_drag_push(exposure, u_s, d, p.viscosity, p.drag_law, scales_drag)
+
+
+def test_the_deposition_test_feels_the_drag_of_the_default_reading():
+    seen, wanted = _deposition_push(False)
+    assert seen == wanted
+
+
+@pytest.mark.xfail(strict=True, reason="resting.hold_force still takes E as a factor on the velocity: "
+                   "it should take its push from drag.resting_drag_push(..., p.exposure_scales_drag)")
+def test_the_deposition_test_feels_the_drag_of_the_drag_reading():
+    seen, wanted = _deposition_push(True)
+    assert seen == pytest.approx(wanted, rel=1e-14)

@@ -231,6 +231,14 @@ class ShelterSpec(StrictModel):
             "flow (moving grains and static surface grains); unset: all (1)"
         ),
     )
+    exposure_scales: Literal["velocity", "drag"] | None = Field(
+        None,
+        description=(
+            "What a grain's exposure E scales: velocity, the fluid velocity it sees, E U_s "
+            "(the paper's sec. 2e; drag ~ E^2 at high Re); drag, its drag at the layer's "
+            "velocity U_s (eq. 2.1 as printed, drag ~ E); unset: velocity (1)"
+        ),
+    )
 
 
 class RunSpec(StrictModel):

@@ -7,6 +7,14 @@ Equation of motion between collisions (Heald et al. 2004, eq. 2.1, docs/model.md
 Writing Cd |u_r| = (nu / d) Cd Re, the drag term is (3 nu / (4 d^2)) CdRe(Re) u_r, so
 every law here is coded as CdRe(Re) = Cd * Re, which stays finite at Re = 0.
 
+Where the exposure E of a grain (eq. 2.5) enters (``shelter.exposure_scales``,
+``exposed_flow``): by default it scales the fluid velocity the grain sees,
+u_f = (E U_s, 0, 0), as the paper's text (its sec. 2e) describes the wake; with
+``exposure_scales = "drag"`` the grain sees the layer's full velocity, u_f = (U_s, 0, 0),
+and E multiplies the whole drag term, as eq. 2.1 prints it:
+
+    (s + Cm) du/dt = (s - 1) g + E (3 Cd(Re) / (4 d)) |u_r| u_r,    u_r = U_s e_x - u
+
 Drag law codes (``fluid.drag_law``):
 - DRAG_STOKES (0): Cd = 24 / Re. Linear drag; the integrator is exact for it.
 - DRAG_SCHILLER_NAUMANN (1): Cd = 24/Re (1 + 0.15 Re^0.687) for Re <= 1000, 0.44 above
@@ -18,6 +26,8 @@ Drag law codes (``fluid.drag_law``):
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from bedsim.codes import STANDARD_GRAVITY
 from bedsim.engine.jit import kernel
@@ -100,7 +110,8 @@ def kick_velocity(u, uf, h, diameter, viscosity, buoyancy, inertia, law):
     u: float64 (3,) grain velocity (m/s), updated in place; uf: float64 (3,) fluid
     velocity at the grain (m/s); h: time (s); buoyancy: (s - 1) g / (s + Cm) as
     float64 (3,), the grain's acceleration under its submerged weight (m/s^2, pointing
-    down); inertia: s + Cm (1).
+    down); inertia: s + Cm (1), what the drag term is divided by (``drag_inertia``
+    gives (s + Cm) / E when the exposure E scales the drag; infinite: no drag).
 
     Exponential Rosenbrock-Euler step (Hochbruck, Ostermann & Schweitzer 2009) on
     w = u_f - u: w <- w + h phi_1(h J) f(w), with f(w) = -(buoyancy + k(w) w) the
@@ -145,6 +156,44 @@ def drag_acceleration_factor(speed, diameter, viscosity, law):
     """(3 / (4 d)) Cd |u_r| (1/s): drag force per unit fluid mass of grain volume is this times u_r."""
     re = speed * diameter / viscosity
     return 0.75 * viscosity / (diameter * diameter) * drag_cd_re(re, law)[0]
+
+
+@kernel
+def exposed_flow(exposure, layer_velocity, scales_drag):
+    """The flow a grain of exposure E (1) feels in a layer moving at U_s (m/s):
+    (u_f,x (m/s), drag_scale (1)), the streamwise fluid velocity at the grain and the
+    factor on its drag term.
+
+    scales_drag False (the default reading): (E U_s, 1), the wake slows the fluid the
+    grain sees. True (eq. 2.1 as printed): (U_s, E), the grain sees the layer's velocity
+    and E scales its drag.
+    """
+    if scales_drag:
+        return layer_velocity, exposure
+    return exposure * layer_velocity, 1.0
+
+
+@kernel
+def resting_drag_push(exposure, layer_velocity, diameter, viscosity, law, scales_drag):
+    """Streamwise drag per unit fluid mass of its volume on a grain at rest (m/s^2).
+
+    (3 Cd / (4 d)) |u_f| u_f times the drag scale, with (u_f, scale) from
+    ``exposed_flow``: (3 Cd / (4 d)) |E U_s| E U_s by default, E (3 Cd / (4 d)) |U_s| U_s
+    when E scales the drag. exposure E (1), layer_velocity U_s (m/s), diameter (m),
+    viscosity nu (m^2/s), law a DRAG_* code.
+    """
+    uf, scale = exposed_flow(exposure, layer_velocity, scales_drag)
+    return scale * (drag_acceleration_factor(abs(uf), diameter, viscosity, law) * uf)
+
+
+@kernel
+def drag_inertia(inertia, drag_scale):
+    """The inertia (1) that ``kick_velocity`` divides the drag term by, so that a drag
+    scaled by ``drag_scale`` (1) is integrated exactly as the unscaled one is:
+    (s + Cm) / scale, infinite (no drag) at scale 0. ``inertia``: s + Cm (1)."""
+    if drag_scale <= 0.0:
+        return np.inf
+    return inertia / drag_scale
 
 
 def terminal_velocity(diameter, relative_density, viscosity, gravity=STANDARD_GRAVITY, law=DRAG_CLIFT_GAUVIN):

@@ -145,6 +145,7 @@ Physics = namedtuple(
         "relative_density",  # s (1)
         "buoyancy",  # float64 (3,) (s - 1) g / (s + Cm) (m/s^2)
         "drag_law",  # DRAG_* code
+        "exposure_scales_drag",  # the exposure E scales the drag (eq. 2.1 as printed), not the fluid velocity
         "capture_on_plane",  # settling: a grain reaching z = 0 stays there
         "partial_jams",  # a slow group's members stuck for STUCK_WINDOWS windows rest on their own
         "max_events",  # events per grain per step before the grain is halted for the step
@@ -178,6 +179,7 @@ def make_physics(
     max_events=1000,
     impact_threshold=np.inf,
     smallest_diameter=None,
+    exposure_scales_drag=False,
     features=EVERYTHING,
 ):
     """Physical and numerical parameters for the engine (SI units).
@@ -218,6 +220,9 @@ def make_physics(
     turns it on for a batch that will not come to rest.
     impact_threshold (m/s): a static surface grain struck hard enough to leave its pocket
     faster than this is dislodged (entrainment by impact, docs/model.md: entrainment and deposition); inf never.
+    exposure_scales_drag: a grain's exposure E scales its drag, E (3 Cd / (4 d)) |u_r| u_r
+    with u_r = U_s e_x - u (eq. 2.1 as printed); False: E scales the fluid velocity it
+    sees, u_r = E U_s e_x - u (the paper's sec. 2e; ``drag.exposed_flow``).
     features: the optional processes compiled into the step (``engine.features``;
     default every one); Physics keeps the grain engine's switches, ``make_flow`` the flow's.
     """
@@ -245,6 +250,7 @@ def make_physics(
         relative_density=float(s),
         buoyancy=np.array([0.0, 0.0, -g_eff]),
         drag_law=int(drag_law),
+        exposure_scales_drag=bool(exposure_scales_drag),
         capture_on_plane=bool(capture_on_plane),
         partial_jams=bool(partial_jams),
         max_events=int(max_events),

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from bedsim.engine.cells import cell_insert, cell_of_position, neighbour_cells
-from bedsim.engine.drag import kick_velocity
+from bedsim.engine.drag import drag_inertia, exposed_flow, kick_velocity
 from bedsim.engine.drift import drift
 from bedsim.engine.resting import deposit_slow_clusters
 from bedsim.engine.geometry import minimum_image
@@ -24,6 +24,9 @@ from bedsim.engine.state import C_STEPS, M_SUPPLY, MOBILE
 def kick_all(g, p, h):
     """Half-kick: advance every mobile grain's velocity by ``h`` seconds of weight and drag.
 
+    The exposure E enters as p.exposure_scales_drag reads it (``drag.exposed_flow``):
+    the fluid velocity E U_s (default), or the velocity U_s with the drag scaled by E,
+    integrated as the unscaled drag with inertia (s + Cm) / E (``drag.drag_inertia``).
     The streamwise momentum the drag gives the grains is added to g.momentum[M_SUPPLY]
     (weight has no streamwise part, so the whole change of u_x is drag).
     """
@@ -31,9 +34,11 @@ def kick_all(g, p, h):
     supply = 0.0
     for k in range(g.n_mobile[0]):
         i = g.mobile[k]
-        uf[0] = g.exposure[i] * g.layer_velocity[0]
+        velocity, scale = exposed_flow(g.exposure[i], g.layer_velocity[0], p.exposure_scales_drag)
+        uf[0] = velocity
         before = g.vel[i, 0]
-        kick_velocity(g.vel[i], uf, h, g.diameter[i], p.viscosity, p.buoyancy, p.inertia, p.drag_law)
+        kick_velocity(g.vel[i], uf, h, g.diameter[i], p.viscosity, p.buoyancy, drag_inertia(p.inertia, scale),
+                      p.drag_law)
         supply += g.mass[i] * (g.vel[i, 0] - before)
     g.momentum[M_SUPPLY] += p.momentum_scale * supply
 

@@ -2,7 +2,10 @@
 
 A static grain at rest feels its submerged weight and the drag of the local flow
 u_f = E U_s along +x. Per unit fluid mass of its volume that force is
-(a, 0, -(s - 1) g) with a = (3 Cd / (4 d)) u_f^2 (``drag.drag_acceleration_factor``).
+(a, 0, -(s - 1) g) with a = (3 Cd / (4 d)) u_f^2 (``drag.drag_acceleration_factor``),
+or a = E (3 Cd / (4 d)) U_s^2 when the exposure scales the drag
+(``drag.resting_drag_push``). The hold range is a range of a, so it holds under
+either reading; the entrainment test compares each reading's drag with it.
 Its frictionless contacts hold it while minus that force lies in the cone of their
 normals. The cone is convex, so the accelerations a >= 0 it holds form
 a segment [a_lo, a_hi] (a_lo > 0 for a grain that leans downstream on a neighbour and

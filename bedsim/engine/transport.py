@@ -3,7 +3,7 @@
 The step is the kick-drift-kick of ``engine.step`` with the bed and the flow in the
 loop, in this order::
 
-    half-kick of the moving grains (weight + drag at u_f = E U_s)
+    half-kick of the moving grains (weight + drag at u_f = E U_s, or E x drag at U_s)
     flag the surface grains in the wakes of the moving grains (kept from the last step)
     drift with time-ordered collisions (entrainment by impact, deposition)
     deposit jammed groups of slow grains
@@ -344,7 +344,9 @@ def prepare(g, p, f):
 def flow_and_entrainment(g, p, f):
     """Drag on every grain that feels the flow; U_s and h_s from it (eq. 2.4) when the
     flow is coupled (f.features.coupled_flow; otherwise only the drag on the static
-    surface grains); entrainment by drag of static surface grains (docs/model.md: the saltation-layer fluid; entrainment and deposition)."""
+    surface grains); entrainment by drag of static surface grains (docs/model.md: the saltation-layer fluid; entrainment and deposition).
+    The exposure enters every drag as p.exposure_scales_drag reads it (``layer.streamwise_drag``),
+    as in the kicks, so the fluid loses what the grains gain."""
     u_s = g.layer_velocity[0]
     rho = f.fluid_density
     total = 0.0
@@ -353,7 +355,7 @@ def flow_and_entrainment(g, p, f):
     for k in range(ns):
         i = f.surface[k]
         force, dforce = streamwise_drag(g.diameter[i], g.exposure[i], 0.0, 0.0, 0.0, u_s, rho,
-                                        p.viscosity, p.drag_law)
+                                        p.viscosity, p.drag_law, p.exposure_scales_drag)
         f.scratch_f[k] = force
         total += force
         slope += dforce
@@ -365,7 +367,8 @@ def flow_and_entrainment(g, p, f):
         for k in range(nm):
             i = g.mobile[k]
             force, dforce = streamwise_drag(g.diameter[i], g.exposure[i], g.vel[i, 0], g.vel[i, 1],
-                                            g.vel[i, 2], u_s, rho, p.viscosity, p.drag_law)
+                                            g.vel[i, 2], u_s, rho, p.viscosity, p.drag_law,
+                                            p.exposure_scales_drag)
             z_mob[k] = g.pos[i, 2]
             f_mob[k] = force
             mobile_drag += force

@@ -172,6 +172,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
         rest_speed=model_rest_speed,
         rest_time=REST_TIME,
         smallest_diameter=float(diameter.min()),
+        exposure_scales_drag=config.shelter.exposure_scales == "drag",
         features=features,
     )
     n = diameter.shape[0]
@@ -195,7 +196,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
         surface = flow.surface[: flow.n_surface[0]]
         equilibrium = float(static_bed_layer_velocity(
             grains.diameter[surface], grains.exposure[surface], stress, lx * ly, fluid.density,
-            fluid.kinematic_viscosity, DRAG_LAW_CODES[fluid.drag_law]))
+            fluid.kinematic_viscosity, DRAG_LAW_CODES[fluid.drag_law], physics.exposure_scales_drag))
         u0 = config.flow.initial_layer_velocity
         if u0 is None:
             u0 = equilibrium
