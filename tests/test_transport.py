@@ -285,10 +285,10 @@ def test_the_exposure_scaling_the_velocity_when_asked_is_the_default_bit_for_bit
 
 
 def _deposition_push(scales_drag, exposure=0.3, u_s=0.7, d=0.004):
-    """The streamwise push the deposition test (``resting.hold_force``) sees on a grain at
+    """The streamwise push the deposition test (``deposition.hold_force``) sees on a grain at
     rest, and the one the reading gives (``drag.resting_drag_push``) (m/s^2)."""
     from bedsim.engine.drag import resting_drag_push
-    from bedsim.engine.resting import hold_force
+    from bedsim.engine.deposition import hold_force
 
     g = scene([(0.02, 0.02, 0.01)], [d], [True])
     p = physics(exposure_scales_drag=scales_drag)
@@ -304,8 +304,6 @@ def test_the_deposition_test_feels_the_drag_of_the_default_reading():
     assert seen == wanted
 
 
-@pytest.mark.xfail(strict=True, reason="resting.hold_force still takes E as a factor on the velocity: "
-                   "it should take its push from drag.resting_drag_push(..., p.exposure_scales_drag)")
 def test_the_deposition_test_feels_the_drag_of_the_drag_reading():
     seen, wanted = _deposition_push(True)
     assert seen == pytest.approx(wanted, rel=1e-14)

@@ -16,7 +16,7 @@ import numpy as np
 
 from bedsim.engine.cells import neighbour_cells
 from bedsim.engine.contacts import MAX_CONTACTS, is_held, project_to_contacts
-from bedsim.engine.drag import drag_acceleration_factor
+from bedsim.engine.drag import resting_drag_push
 from bedsim.engine.enduring import plastic_group
 from bedsim.engine.event_queue import queue_remove
 from bedsim.engine.geometry import minimum_image
@@ -89,12 +89,12 @@ def static_contacts(g, p, i, normals, owners):
 def hold_force(g, p, i, out):
     """Force on a grain at rest, per unit fluid mass of its volume (m/s^2), into ``out`` (3,).
 
-    Submerged weight (s - 1) g plus the drag of the local flow u_f = (E U_s, 0, 0) on a
-    grain at rest, (3 Cd / (4 d)) |u_f| u_f.
+    Submerged weight (s - 1) g plus the drag of the flow on a grain at rest
+    (``drag.resting_drag_push``: (3 Cd / (4 d)) |u_f| u_f at u_f = E U_s, or E times the
+    drag at U_s when p.exposure_scales_drag).
     """
-    uf = g.exposure[i] * g.layer_velocity[0]
-    k = drag_acceleration_factor(abs(uf), g.diameter[i], p.viscosity, p.drag_law)
-    out[0] = k * uf
+    out[0] = resting_drag_push(g.exposure[i], g.layer_velocity[0], g.diameter[i], p.viscosity, p.drag_law,
+                               p.exposure_scales_drag)
     out[1] = 0.0
     out[2] = p.buoyancy[2] * p.inertia
 
