@@ -90,7 +90,7 @@ def _variant(features, comparison: str):
 
 
 def _snapshot(state) -> list:
-    """Copies of the arrays of a Grains or Flow."""
+    """Copies of the arrays of a Grains or SurfaceFlow."""
     import numpy as np
 
     return [np.copy(value) if isinstance(value, np.ndarray) else value for value in state]

@@ -5,7 +5,7 @@ import pytest
 
 from bedsim.engine.cells import fill_grid, make_grid, pairs_within
 from bedsim.engine.state import MOBILE, PLANE, STATIC, counters_dict
-from bedsim.engine.step import advance, step
+from bedsim.engine.step import grain_step, run_grain_steps
 
 from engine_helpers import physics, pocket_of_three, scene
 
@@ -30,7 +30,7 @@ def test_grain_dropped_onto_a_grain_never_overlaps(dt, restitution):
     sigma = 0.5 * (0.006 + d)
     min_gap = np.inf
     for _ in range(int(0.3 / dt)):
-        step(g, p)
+        grain_step(g, p)
         min_gap = min(min_gap, centre_distance(g, 0, 1) - sigma)
     assert min_gap > -1e-9 * sigma
     assert counters_dict(g)["static_collisions"] >= 1
@@ -57,7 +57,7 @@ def test_grain_dropped_into_a_pocket_of_three_comes_to_rest_held_by_them():
     g = scene(base + [(0.0201, 0.0199, rest_height + 1e-4)], [d] * 4, [False, False, False, True],
               supports=supports, height=0.03)
     p = physics(dt=1e-3)
-    advance(g, p, 2000, 1)
+    run_grain_steps(g, p, 2000, 1)
     assert g.state[3] == STATIC
     assert sorted(g.supports[3]) == [0, 1, 2]
     assert g.n_carried[:3].tolist() == [1, 1, 1]
@@ -69,12 +69,12 @@ def test_grain_dropped_into_a_pocket_of_three_comes_to_rest_held_by_them():
 
 def test_plane_captures_in_settling_and_reflects_otherwise():
     g = scene([(0.02, 0.02, 0.01)], [0.004], [True])
-    advance(g, physics(dt=1e-3, capture_on_plane=True), 1000, 1)
+    run_grain_steps(g, physics(dt=1e-3, capture_on_plane=True), 1000, 1)
     assert g.state[0] == STATIC and g.pos[0, 2] == 0.0 and g.supports[0, 0] == PLANE
     g = scene([(0.02, 0.02, 0.01)], [0.004], [True])
     p = physics(dt=1e-3, restitution=0.5)
     for _ in range(200):
-        step(g, p)
+        grain_step(g, p)
         assert g.pos[0, 2] >= -1e-15  # the centre never passes the plane
     assert counters_dict(g)["plane_collisions"] >= 2  # it bounced
 
@@ -88,7 +88,7 @@ def test_periodic_wrap_and_collision_across_the_seam():
     p = p._replace(buoyancy=np.zeros(3), viscosity=1e-30, drag_law=0)  # no weight, no drag
     g.vel[1] = [0.5, 0.0, 0.0]
     for _ in range(20):
-        step(g, p)
+        grain_step(g, p)
         assert centre_distance(g, 0, 1) > 0.004 * (1 - 1e-9)
     assert g.vel[1, 0] < 0  # rebounded off the grain on the other side of the seam
     # and a free grain leaving at x = L comes back in at x = 0
@@ -96,7 +96,7 @@ def test_periodic_wrap_and_collision_across_the_seam():
     p = physics(dt=1e-3)._replace(buoyancy=np.zeros(3), viscosity=1e-30, drag_law=0)
     g.vel[0] = [1.0, 0.3, 0.0]
     for _ in range(30):
-        step(g, p)
+        grain_step(g, p)
     assert 0.0 <= g.pos[0, 0] < length
     assert g.pos[0, 0] == pytest.approx((length - 0.001 + 0.03) % length, rel=1e-6)
 
@@ -127,7 +127,7 @@ def test_a_falling_pile_of_grains_never_overlaps():
     g = scene(pos, diameter, [True] * n, length=0.03, height=0.09)
     p = physics(dt=2e-3, capture_on_plane=True)
     for _ in range(400):
-        step(g, p)
+        grain_step(g, p)
     pairs = pairs_within(g.pos, 0.5 * g.diameter, np.ones(n, dtype=bool), g.head, g.nxt, g.cell,
                          g.geometry, g.dims, 0.0)
     for i, j in pairs:

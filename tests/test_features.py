@@ -153,7 +153,7 @@ def test_each_specialised_step_moves_the_grains_exactly_like_the_general_step(sm
     general = _scene(small_bed, tables, features=_general(special.features))
     assert special.features != general.features
     for sc in (special, general):
-        transport.advance_transport(sc.grains, sc.physics, sc.flow, steps)
+        transport.run_transport_steps(sc.grains, sc.physics, sc.flow, steps)
     a, b = special.grains, general.grains
     for name in ("pos", "vel", "state", "exposure", "layer_velocity", "momentum", "supports"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name

@@ -15,7 +15,7 @@ from bedsim.bed.settle import settle_bed
 from bedsim.bench import arrays_digest
 from bedsim.config.models import BedSpec, SettleConfig, SettlingSpec
 from bedsim.config.run_models import RunConfig
-from bedsim.engine.transport import advance_transport
+from bedsim.engine.transport import run_transport_steps
 from bedsim.run.scene import build_scene
 from bedsim.run.simulation import Simulation
 
@@ -56,7 +56,7 @@ def test_the_reference_bed_settles_to_its_recorded_digest(reference_bed):
 def test_a_run_over_it_ends_in_its_recorded_state(reference_bed):
     config = RunConfig.model_validate({"bed": REFERENCE_BED.bed.model_dump(), "flow": {"tau_star": 0.3}})
     sc = build_scene(config, reference_bed, REFERENCE_BED.bed)
-    advance_transport(sc.grains, sc.physics, sc.flow, 100)
+    run_transport_steps(sc.grains, sc.physics, sc.flow, 100)
     assert int(sc.grains.counters.sum()) > 100, "grains moved and collided"
     assert state_digest(sc.grains) == RUN_DIGEST, "this machine runs another run from the same bed and config"
 

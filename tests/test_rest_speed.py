@@ -7,7 +7,7 @@ import pytest
 
 from bedsim.config.run_models import RunConfig
 from bedsim.engine.state import counters_dict, default_rest_speed
-from bedsim.engine.step import step
+from bedsim.engine.step import grain_step
 from bedsim.errors import ConfigError
 from bedsim.run.scene import build_scene
 
@@ -26,7 +26,7 @@ def _contact_outcome(dt: float, approach_speed: float) -> tuple[dict[str, int], 
     g = scene([(0.02, 0.02, 0.01), (0.02, 0.02, 0.01 + d + 1e-6)], [d, d], [False, True])
     g.vel[1] = [0.0, 0.0, -approach_speed]
     rest = default_rest_speed(WATER["grain_density"], WATER["fluid_density"])
-    step(g, physics(dt=dt, rest_speed=rest))
+    grain_step(g, physics(dt=dt, rest_speed=rest))
     return counters_dict(g), float(g.vel[1, 2])
 
 

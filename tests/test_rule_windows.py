@@ -8,7 +8,7 @@ from bedsim.engine.contacts import MODEL_HEALD2004
 from bedsim.engine.drag import DRAG_CLIFT_GAUVIN
 from bedsim.engine.jam import STUCK_WINDOWS
 from bedsim.engine.state import REST_TIME, counters_dict, make_physics
-from bedsim.engine.step import step
+from bedsim.engine.step import grain_step
 
 from engine_helpers import physics, scene
 
@@ -55,7 +55,7 @@ def test_a_stuck_grain_is_jammed_after_the_same_time_at_every_step(dt):
     g, p = _still_grain(dt)
     steps = 0
     while g.n_mobile[0] and steps * dt < 2.0 * JAM_TIME:
-        step(g, p)
+        grain_step(g, p)
         steps += 1
     assert counters_dict(g)["jammed_deposits"] == 1
     assert steps * dt == pytest.approx(JAM_TIME, abs=1e-9)
@@ -66,7 +66,7 @@ def test_a_stuck_grain_counts_one_a_window_not_a_step(dt):
     g, p = _still_grain(dt)
     windows = 50
     for _ in range(windows * p.window_steps):
-        step(g, p)
+        grain_step(g, p)
     assert g.stuck[0] == windows
 
 
@@ -78,7 +78,7 @@ def test_a_resting_contact_costs_no_event_at_any_step(dt):
     p = physics(dt=dt, rest_time=REST_TIME, max_events=0)
     steps = round(0.05 / dt)
     for _ in range(steps):
-        step(g, p)
+        grain_step(g, p)
     counts = counters_dict(g)
     assert counts["enduring_contacts"] == steps
     assert counts["plane_collisions"] == counts["event_cap_hits"] == 0

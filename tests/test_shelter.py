@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bedsim.engine.flow import make_flow
+from bedsim.engine.surface_flow import make_surface_flow
 from bedsim.engine.shelter import exposure_at, exposure_brute_force, mark_wake
 
 from engine_helpers import scene
@@ -89,7 +89,7 @@ def test_a_grain_s_wake_marks_every_surface_exposure_it_changes(height):
     d = rng.uniform(0.002, 0.008, n)
     pos = np.column_stack((rng.uniform(0, length, n), rng.uniform(0, length, n), rng.uniform(0, 0.02, n)))
     g = scene(pos, d, [False] * n, length=length, height=0.03)
-    f = make_flow(n, applied_stress=0.0, fluid_density=1000.0, area=length**2, thickness_floor=0.004,
+    f = make_surface_flow(n, applied_stress=0.0, fluid_density=1000.0, area=length**2, thickness_floor=0.004,
                   shelter_length=ELL, d_max=d.max(), entrainable=np.ones(n, dtype=bool), exposure_height=height)
     f.in_surface[:] = True
     before = exposure_brute_force(g.pos, g.diameter, length, length, ELL, height)
@@ -120,14 +120,14 @@ def test_a_run_keeps_every_exposure_that_feels_the_flow_up_to_date(small_bed, ca
     # the all-pairs product over the grains that cast wakes now: no change was missed
     from bedsim.config.run_models import RunConfig
     from bedsim.engine.state import MOBILE
-    from bedsim.engine.transport import advance_transport
+    from bedsim.engine.transport import run_transport_steps
     from bedsim.run.scene import build_scene
 
     config = RunConfig.model_validate({"bed": {"path": str(small_bed.path)}, "flow": {"shear_stress": 20.0},
                                        "shelter": {"casters": casters}})
     sc = build_scene(config, small_bed.arrays, small_bed.spec)
     g, f = sc.grains, sc.flow
-    advance_transport(g, sc.physics, f, 150)
+    run_transport_steps(g, sc.physics, f, 150)
     mobile = g.state == MOBILE
     feel = (f.in_surface | mobile) & g.in_play
     assert mobile.sum() > 0

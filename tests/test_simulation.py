@@ -104,7 +104,7 @@ class _Trajectories:
     def advance(self, sim, n_steps):
         rows = (sim.step + n_steps) // self.every - sim.step // self.every
         out = np.empty((rows, sim.scene.tracked.size, len(TRACK_COLUMNS)))
-        sim.scene.advance_recording(sim.step, n_steps, self.every, out)
+        sim.scene.advance_tracking(sim.step, n_steps, self.every, out)
         self.rows.extend(out)
 
 

@@ -13,11 +13,11 @@ from bedsim.engine.bed_checks import overlapping_pairs
 from bedsim.engine.contacts import is_held
 from bedsim.engine.drag import DRAG_CLIFT_GAUVIN, drag_acceleration_factor
 from bedsim.engine.features import make_features
-from bedsim.engine.flow import make_flow
+from bedsim.engine.surface_flow import make_surface_flow
 from bedsim.engine.shelter import exposure_brute_force
 from bedsim.engine.state import MOBILE, STATIC, counters_dict
 from bedsim.engine.surface import streamwise_hold_range
-from bedsim.engine.transport import advance_transport, mobile_momentum_x, prepare, process_changed
+from bedsim.engine.transport import run_transport_steps, mobile_momentum_x, prepare, process_changed
 from bedsim.run.scene import build_scene
 from tests.engine_helpers import WATER, physics, pocket_of_three, scene
 
@@ -39,7 +39,7 @@ def _transported(small_bed, **tables):
     g, p, f = sc.grains, sc.physics, sc.flow
     start_momentum = mobile_momentum_x(g, p)
     tallies = g.momentum.copy()
-    advance_transport(g, p, f, 300)
+    run_transport_steps(g, p, f, 300)
     return sc, start_momentum, tallies
 
 
@@ -61,7 +61,7 @@ def test_without_flow_nothing_is_entrained_and_the_layer_stays_at_its_root(small
     sc = _scene(small_bed, 1e-6)
     g, p, f = sc.grains, sc.physics, sc.flow
     before = g.pos.copy()
-    advance_transport(g, p, f, 200)
+    run_transport_steps(g, p, f, 200)
     counts = counters_dict(g)
     assert counts["entrainments_drag"] == counts["entrainments_impact"] == 0
     assert g.n_mobile[0] == 0 and np.array_equal(g.pos, before)
@@ -117,7 +117,7 @@ def test_incremental_exposure_equals_the_all_pairs_product(transported):
 def test_exposure_raised_to_the_grain_tops_equals_its_all_pairs_product(small_bed):
     sc = _scene(small_bed, 20.0, shelter={"exposure_height": 1.0})
     g, p, f = sc.grains, sc.physics, sc.flow
-    advance_transport(g, p, f, 100)
+    run_transport_steps(g, p, f, 100)
     exact = exposure_brute_force(g.pos, g.diameter, g.geometry[3], g.geometry[4], f.shelter_length, 1.0)
     centre = exposure_brute_force(g.pos, g.diameter, g.geometry[3], g.geometry[4], f.shelter_length)
     feel = f.in_surface | (g.state == MOBILE)
@@ -201,7 +201,7 @@ def test_drag_entrains_a_grain_exactly_beyond_its_hold_range(factor, entrained):
     supports[3] = (0, 1, 2)
     g = scene(base + [(0.02, 0.02, rest_height)], [d] * 4, [False] * 4, supports=supports)
     p = physics(dt=1e-3)
-    f = make_flow(4, applied_stress=0.0, fluid_density=1000.0, area=0.04**2, thickness_floor=d,
+    f = make_surface_flow(4, applied_stress=0.0, fluid_density=1000.0, area=0.04**2, thickness_floor=d,
                   shelter_length=0.0, d_max=d, entrainable=[False, False, False, True],
                   features=make_features(coupled_flow=False))  # U_s stays where it is set
     prepare(g, p, f)
@@ -212,7 +212,7 @@ def test_drag_entrains_a_grain_exactly_beyond_its_hold_range(factor, entrained):
     normals[:3] /= np.linalg.norm(normals[:3], axis=1)[:, None]
     assert hi == pytest.approx(streamwise_hold_range(normals, 3, WEIGHT, 1e-7)[1], rel=1e-12)
     g.layer_velocity[0] = factor * _critical_velocity(hi, d)
-    advance_transport(g, p, f, 1)
+    run_transport_steps(g, p, f, 1)
     assert (counters_dict(g)["entrainments_drag"] == 1) == entrained
     assert bool(g.state[3] == MOBILE) == entrained
 
@@ -228,7 +228,7 @@ def test_a_sheltered_grain_is_entrained_where_its_reading_of_the_exposure_puts_t
     supports[3] = (0, 1, 2)
     g = scene(base + [(0.02, 0.02, rest_height)], [d] * 4, [False] * 4, supports=supports)
     p = physics(dt=1e-3, exposure_scales_drag=scales_drag)
-    f = make_flow(4, applied_stress=0.0, fluid_density=1000.0, area=0.04**2, thickness_floor=d,
+    f = make_surface_flow(4, applied_stress=0.0, fluid_density=1000.0, area=0.04**2, thickness_floor=d,
                   shelter_length=0.0, d_max=d, entrainable=[False, False, False, True],
                   features=make_features(coupled_flow=False))
     prepare(g, p, f)
@@ -236,7 +236,7 @@ def test_a_sheltered_grain_is_entrained_where_its_reading_of_the_exposure_puts_t
     hi = f.hold_upper[3]
     critical = _critical_velocity(hi / exposure, d) if scales_drag else _critical_velocity(hi, d) / exposure
     g.layer_velocity[0] = factor * critical
-    advance_transport(g, p, f, 1)
+    run_transport_steps(g, p, f, 1)
     assert (counters_dict(g)["entrainments_drag"] == 1) == entrained
     assert g.exposure[3] == exposure
 
@@ -277,7 +277,7 @@ def test_with_the_exposure_scaling_the_drag_the_run_starts_where_the_static_bed_
 def test_the_exposure_scaling_the_velocity_when_asked_is_the_default_bit_for_bit(small_bed):
     runs = [_scene(small_bed, 20.0), _scene(small_bed, 20.0, shelter={"exposure_scales": "velocity"})]
     for sc in runs:
-        advance_transport(sc.grains, sc.physics, sc.flow, 60)
+        run_transport_steps(sc.grains, sc.physics, sc.flow, 60)
     a, b = (sc.grains for sc in runs)
     assert a.n_mobile[0] > 0
     for name in ("pos", "vel", "state", "exposure", "layer_velocity", "momentum", "counters"):

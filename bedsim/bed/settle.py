@@ -29,7 +29,7 @@ from bedsim.config.models import SettleConfig
 from bedsim.engine.contacts import COLLISION_MODEL_CODES
 from bedsim.engine.drag import DRAG_LAW_CODES
 from bedsim.engine.state import MOBILE, counters_dict, make_grains, make_physics
-from bedsim.engine.step import advance, release
+from bedsim.engine.step import release, run_grain_steps
 from bedsim.errors import BedsimError
 
 RELEASE_SOLID_FRACTION = 0.08
@@ -164,7 +164,7 @@ def settle_bed(
         if n_mobile == 0 and not more:
             break
         stop_below = batch // 4 + 1 if more else 1
-        taken = int(advance(grains, stalled_physics if stalling else physics, STEPS_PER_CALL, stop_below))
+        taken = int(run_grain_steps(grains, stalled_physics if stalling else physics, STEPS_PER_CALL, stop_below))
         steps += taken
         batch_steps += taken
         if batch_steps > max_batch_steps:

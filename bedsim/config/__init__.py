@@ -1,4 +1,13 @@
-"""Config models (SI, units in every description), TOML load/dump, normalisation, hashes."""
+"""Config models (SI, units in every description), TOML load/dump, normalisation, hashes.
+
+Modules: ``base`` (the strict base every model inherits), ``models`` (what ``bedsim
+settle`` reads: the bed, its grains, the fluid, settling), ``run_models`` (what
+``bedsim run`` reads: flow, shelter, collisions, scene, run, outputs), ``sweep_models``
+(what ``bedsim sweep`` reads), ``io`` (reading TOML files into models with one-line
+errors, normalised TOML and the spec hashes), ``introspect`` (units, allowed values and
+locations of fields, for the errors and the reference) and ``reference`` (the
+generated table of docs/configuration.md).
+"""
 
 from bedsim.config.io import (
     bed_spec_hash,

@@ -24,7 +24,7 @@ from bedsim.engine.contacts import (
 )
 from bedsim.engine.deposition import release_static, resting_contact
 from bedsim.engine.enduring import plastic_group
-from bedsim.engine.geometry import advance_grain, minimum_image, support_normals
+from bedsim.engine.geometry import drift_to, minimum_image, support_normals
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import repredict_around, schedule
 from bedsim.engine.state import (
@@ -126,7 +126,7 @@ def collide_moving(g, p, i, j, t):
     loses booked in M_PAIR_LOSS. Both grains' counts and j's events of the step go up;
     the caller applies the event cap to j and predicts its next event.
     """
-    advance_grain(g, j, t)
+    drift_to(g, j, t)
     rx = minimum_image(g.pos[j, 0] - g.pos[i, 0], g.geometry[3])
     ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[4])
     rz = g.pos[j, 2] - g.pos[i, 2]

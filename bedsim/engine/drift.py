@@ -19,7 +19,7 @@ import numpy as np
 from bedsim.engine.collisions import collide_moving, collide_static, hit_obstacle
 from bedsim.engine.deposition import deposit_during_drift
 from bedsim.engine.event_queue import queue_clear, queue_top
-from bedsim.engine.geometry import advance_grain, minimum_image
+from bedsim.engine.geometry import drift_to, minimum_image
 from bedsim.engine.jam import STUCK_MOTION
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import cross_cell, note_events, schedule
@@ -86,7 +86,7 @@ def drift(g, p, duration):
         t = g.ev_time[i]
         if not t < duration:
             break
-        advance_grain(g, i, t)
+        drift_to(g, i, t)
         partner = g.ev_partner[i]
         if partner >= 0 and g.count[partner] != g.ev_partner_count[i]:
             g.counters[C_STALE_EVENTS] += 1
@@ -128,7 +128,7 @@ def drift(g, p, duration):
     for k in range(g.n_mobile[0]):
         i = g.mobile[k]
         if g.state[i] == MOBILE:
-            advance_grain(g, i, duration)
+            drift_to(g, i, duration)
             g.t_local[i] = 0.0
             note_events(g, i)
             if window_end:

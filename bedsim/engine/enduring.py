@@ -39,7 +39,7 @@ import numpy as np
 
 from bedsim.engine.cells import neighbour_cells
 from bedsim.engine.contacts import ENERGY_TOLERANCE, MAX_CONTACTS
-from bedsim.engine.geometry import advance_grain, minimum_image
+from bedsim.engine.geometry import drift_to, minimum_image
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import schedule
 from bedsim.engine.state import (
@@ -222,7 +222,7 @@ def gather_group(g, p, seed, t, members, flags, speed_limit2):
     min(p.contact_gap, p.contact_gap_relative * sum of radii). Returns how many."""
     lx, ly = g.geometry[3], g.geometry[4]
     nb = np.empty(27, dtype=np.int64)
-    advance_grain(g, seed, t)
+    drift_to(g, seed, t)
     members[0] = seed
     flags[seed] = True
     size = 1
@@ -244,7 +244,7 @@ def gather_group(g, p, seed, t, members, flags, speed_limit2):
                         sigma = 0.5 * (g.diameter[i] + g.diameter[j])
                         gap = min(p.contact_gap, p.contact_gap_relative * sigma)
                         if math.sqrt(rx * rx + ry * ry + rz * rz) - sigma <= gap:
-                            advance_grain(g, j, t)
+                            drift_to(g, j, t)
                             members[size] = j
                             flags[j] = True
                             size += 1

@@ -3,7 +3,7 @@
 A scene pays only for what it uses: a process it does not use is compiled out of the
 step, not skipped by an ``if`` at run time. ``Features`` names the optional processes;
 ``bedsim.run.scene`` chooses them from the run config, and they travel to the kernels
-in ``Physics`` and ``Flow`` (below).
+in ``Physics`` and ``SurfaceFlow`` (below).
 
 How they are compiled out. Each switch is either ``ON`` (True) or ``OFF`` (None), and
 kernels test it only as ``x is not None`` (or ``is None``). Numba types a None as its
@@ -18,8 +18,8 @@ Where the switches travel. A kernel is specialised on every switch its arguments
 see, so each part of the engine sees only its own: the grain engine's switches
 (``GrainSwitches``: impact entrainment, mobile collisions, energy audit) travel as
 ``Physics.features`` (``p.features``), the flow's (``FlowSwitches``: coupled flow,
-sheltering) as ``Flow.features`` (``f.features``). The drift and the collisions take no
-``Flow``, so scenes that differ only in the flow's switches (shelter length 0, say)
+sheltering) as ``SurfaceFlow.features`` (``f.features``). The drift and the collisions take no
+``SurfaceFlow``, so scenes that differ only in the flow's switches (shelter length 0, say)
 share one compiled drift, the largest part of a step to compile.
 
 Why not a factory of closures (``build_step(flags)`` capturing plain booleans)? Numba
@@ -82,7 +82,7 @@ def grain_switches(features: Features) -> GrainSwitches:
 
 
 def flow_switches(features: Features) -> FlowSwitches:
-    """The switches of ``features`` that the flow and the bed surface read (``Flow.features``)."""
+    """The switches of ``features`` that the flow and the bed surface read (``SurfaceFlow.features``)."""
     return FlowSwitches(*(getattr(features, name) for name in FLOW_SWITCH_NAMES))
 
 

@@ -37,7 +37,7 @@ def periodic_offset(d, length):
 
 
 @kernel
-def advance_grain(g, i, t):
+def drift_to(g, i, t):
     """Move grain ``i`` along its straight drift line to time ``t`` within the step (s)."""
     h = t - g.t_local[i]
     if h != 0.0:

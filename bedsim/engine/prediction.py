@@ -17,7 +17,7 @@ import numpy as np
 
 from bedsim.engine.cells import cell_coordinates, cell_insert, cell_remove, neighbour_cells
 from bedsim.engine.event_queue import queue_set
-from bedsim.engine.geometry import advance_grain, contact_time, minimum_image
+from bedsim.engine.geometry import drift_to, contact_time, minimum_image
 from bedsim.engine.jit import kernel
 from bedsim.engine.profile import S_EVENTS, S_PREDICT, S_QUEUE, book, tick
 from bedsim.engine.state import EVENT_CELL, EVENT_NONE, EVENT_PLANE, MOBILE
@@ -129,7 +129,7 @@ def repredict_around(g, p, i, now):
         k = g.head[nb[q]]
         while k >= 0:
             if g.state[k] == MOBILE:
-                advance_grain(g, k, now)
+                drift_to(g, k, now)
                 schedule(g, p, k, now)
             k = g.nxt[k]
 

@@ -224,7 +224,7 @@ def make_physics(
     with u_r = U_s e_x - u (eq. 2.1 as printed); False: E scales the fluid velocity it
     sees, u_r = E U_s e_x - u (the paper's sec. 2e; ``drag.exposed_flow``).
     features: the optional processes compiled into the step (``engine.features``;
-    default every one); Physics keeps the grain engine's switches, ``make_flow`` the flow's.
+    default every one); Physics keeps the grain engine's switches, ``make_surface_flow`` the flow's.
     """
     s = grain_density / fluid_density
     inertia = s + added_mass

@@ -1,4 +1,7 @@
-"""One kick-drift-kick step of the grain engine, and the loop over many steps.
+"""One kick-drift-kick step of the grains alone (``grain_step``: settling and the
+single-grain ladders, no bed surface and no coupled flow; the coupled step is
+``transport.transport_step``), its loop (``run_grain_steps``), the half-kick both
+steps share (``kick_all``) and the release of settling grains (``release``).
 
 Strang splitting: half a step of weight + drag (``drag.kick_velocity``, positions
 fixed), a full step of straight-line drift with time-ordered collisions
@@ -44,7 +47,7 @@ def kick_all(g, p, h):
 
 
 @kernel
-def step(g, p):
+def grain_step(g, p):
     """Advance the grains by one time step p.time_step (s)."""
     h = 0.5 * p.time_step
     kick_all(g, p, h)
@@ -56,12 +59,12 @@ def step(g, p):
 
 
 @kernel
-def advance(g, p, max_steps, stop_below_mobile):
+def run_grain_steps(g, p, max_steps, stop_below_mobile):
     """Run up to ``max_steps`` steps; stop early once fewer than ``stop_below_mobile``
     grains move. Returns the number of steps taken."""
     k = 0
     while k < max_steps and g.n_mobile[0] >= stop_below_mobile:
-        step(g, p)
+        grain_step(g, p)
         k += 1
     return k
 

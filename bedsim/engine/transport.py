@@ -36,7 +36,7 @@ from bedsim.engine.cells import neighbour_cells
 from bedsim.engine.deposition import release_static
 from bedsim.engine.drift import drift
 from bedsim.engine.enduring import resolve_enduring_contacts
-from bedsim.engine.flow import (
+from bedsim.engine.surface_flow import (
     A_DRAG_MOBILE,
     A_DRAG_TOTAL,
     A_LAYER_THICKNESS,
@@ -218,7 +218,7 @@ def transport_step(g, p, f):
     """Advance grains, bed and flow by one time step p.time_step (s); the processes in
     p.features and f.features only (see the module docstring).
 
-    Inlined into ``advance_recording`` as numba IR, so that a scene compiles one
+    Inlined into ``run_transport_steps_tracking`` as numba IR, so that a scene compiles one
     top-level function, not two each holding the whole step."""
     h = 0.5 * p.time_step
     t = tick(p)
@@ -253,7 +253,7 @@ def transport_step(g, p, f):
 
 
 @kernel
-def advance_recording(g, p, f, first_step, n_steps, every, tracked, out):
+def run_transport_steps_tracking(g, p, f, first_step, n_steps, every, tracked, out):
     """Run ``n_steps`` transport steps after step ``first_step``, recording the grains
     ``tracked`` (int64 (k,)) after every step whose number is a multiple of ``every``.
 
@@ -283,13 +283,13 @@ _NOTHING_TRACKED = np.empty(0, dtype=np.int64)
 _NO_RECORDS = np.empty((0, 0, 8))
 
 
-def advance_transport(g, p, f, n_steps):
+def run_transport_steps(g, p, f, n_steps):
     """Run ``n_steps`` transport steps, recording nothing.
 
-    The loop of ``advance_recording`` with no grain tracked: a scene then compiles one
+    The loop of ``run_transport_steps_tracking`` with no grain tracked: a scene then compiles one
     loop over its step, not two, each with the whole step inlined.
     """
-    advance_recording(g, p, f, 0, n_steps, n_steps + 1, _NOTHING_TRACKED, _NO_RECORDS)
+    run_transport_steps_tracking(g, p, f, 0, n_steps, n_steps + 1, _NOTHING_TRACKED, _NO_RECORDS)
 
 
 @kernel

@@ -71,7 +71,7 @@ def _single_grain(scene: str, dt: float) -> tuple[np.ndarray, float, int]:
     from bedsim.engine.contacts import MODEL_HEALD2004
     from bedsim.engine.drag import DRAG_CLIFT_GAUVIN
     from bedsim.engine.state import make_grains, make_physics
-    from bedsim.engine.step import advance
+    from bedsim.engine.step import run_grain_steps
 
     d = 0.004
     if scene == "settling":
@@ -85,7 +85,7 @@ def _single_grain(scene: str, dt: float) -> tuple[np.ndarray, float, int]:
                      fluid_density=1000.0, viscosity=1.0e-6, drag_law=DRAG_CLIFT_GAUVIN)
     steps = round(duration / dt)
     started = time.perf_counter()
-    advance(g, p, steps, 0)
+    run_grain_steps(g, p, steps, 0)
     wall = time.perf_counter() - started
     return np.array([g.pos[0, 0], g.pos[0, 2], g.vel[0, 0], g.vel[0, 2]]), wall, int(g.counters[2])
 

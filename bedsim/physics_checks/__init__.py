@@ -14,7 +14,8 @@ full account, with the measured table, is docs/physics-checks.md:
   as a report.
 
 Each check is a function giving ``rows.Comparison`` rows; CHECKS maps the names the
-command takes to them (each called with its default size).
+command takes to them (each called with its default size). ``scenes`` builds the beds
+and single-grain scenes they stand on, in memory.
 """
 
 from __future__ import annotations

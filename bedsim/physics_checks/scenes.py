@@ -23,7 +23,7 @@ CHECK_BED: dict[str, Any] = dict(BASE_BED)
 check stability``, 600 paper grains (2-8 mm) in a 30 mm box."""
 
 TRACK = {name: k for k, name in enumerate(("x", "y", "z", "u", "v", "w", "state", "exposure"))}
-"""Columns of a recorded path (``engine.transport.advance_recording``): position (m),
+"""Columns of a recorded path (``engine.transport.run_transport_steps_tracking``): position (m),
 velocity (m/s), state code and exposure (1)."""
 
 _BEDS: dict[str, tuple[BedArrays, BedSpec]] = {}
@@ -71,8 +71,8 @@ def single_grain_scene(bed: tuple[BedArrays, BedSpec], diameter: float, layer_ve
 def record_steps(scene, steps: int) -> np.ndarray:
     """Run ``steps`` steps of ``scene``, recording its released grain after each:
     float64 (steps, 8), columns TRACK (x taken modulo the box)."""
-    from bedsim.engine.transport import advance_recording
+    from bedsim.engine.transport import run_transport_steps_tracking
 
     out = np.zeros((steps, scene.tracked.size, len(TRACK)))
-    rows = advance_recording(scene.grains, scene.physics, scene.flow, 0, steps, 1, scene.tracked, out)
+    rows = run_transport_steps_tracking(scene.grains, scene.physics, scene.flow, 0, steps, 1, scene.tracked, out)
     return out[:rows, 0, :]

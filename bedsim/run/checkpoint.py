@@ -1,6 +1,6 @@
 """Checkpoints of a run: everything needed to continue it bit for bit.
 
-A checkpoint holds every array of the engine state (``Grains`` and ``Flow``), the
+A checkpoint holds every array of the engine state (``Grains`` and ``SurfaceFlow``), the
 sampler's running tallies and the loop's position (intervals done, records written to
 each output file). It is one ``.npz`` file written to a temporary name and renamed, so
 a run killed while writing keeps the previous checkpoint. It also holds a sha256 of
@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from bedsim.atomic import atomic_output
-from bedsim.engine.flow import Flow
+from bedsim.engine.surface_flow import SurfaceFlow
 from bedsim.engine.state import Grains
 from bedsim.errors import BedsimError
 from bedsim.pause import pause_point
@@ -64,12 +64,12 @@ def writer_identity(config_hash: str) -> dict[str, str]:
 
 
 def _state_items(state):
-    """(name, value) of the arrays and numbers of a Grains or Flow: its state. The
-    switches of the compiled step (``Flow.features``) come from the config, not the run."""
+    """(name, value) of the arrays and numbers of a Grains or SurfaceFlow: its state. The
+    switches of the compiled step (``SurfaceFlow.features``) come from the config, not the run."""
     return [(name, value) for name, value in state._asdict().items() if not isinstance(value, tuple)]
 
 
-def save_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: Flow, loop: dict[str, Any],
+def save_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceFlow, loop: dict[str, Any],
                     identity: dict[str, str]) -> None:
     """Write the engine state, ``loop`` (names to numbers or arrays) and ``identity``
     (`writer_identity`) with their checksum to ``path`` atomically."""
@@ -117,7 +117,7 @@ def read_checkpoint(path: str | os.PathLike[str], identity: dict[str, str]) -> d
     return stored
 
 
-def load_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: Flow,
+def load_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceFlow,
                     identity: dict[str, str]) -> dict[str, np.ndarray]:
     """Restore ``grains`` and ``flow`` in place from the checkpoint at ``path``; return
     the loop state. The checkpoint must pass `read_checkpoint` and hold the same array

@@ -1,6 +1,6 @@
 """What a stretch of a run measured, computed in one place from the engine's tallies.
 
-The engine keeps running tallies: per-step interval sums in ``Flow.acc`` (the
+The engine keeps running tallies: per-step interval sums in ``SurfaceFlow.acc`` (the
 ``engine.flow.A_*`` slots), cumulative counters in ``Grains.counters`` (``C_*``) and
 cumulative streamwise momentum exchanges in ``Grains.momentum`` (``M_*``, kg m/s).
 Everything a run reports over an interval, and every total over a whole run, is made
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from bedsim.engine.flow import (
+from bedsim.engine.surface_flow import (
     A_DRAG_TOTAL,
     A_LAYER_THICKNESS,
     A_LAYER_VELOCITY,
@@ -106,7 +106,7 @@ class IntervalSums:
     interval, and keeps the run's totals: steps, and the sums over steps of the moving
     grains and of their u_x.
 
-    Made at the start of a simulation: the interval sums (``Flow.acc``) start from zero
+    Made at the start of a simulation: the interval sums (``SurfaceFlow.acc``) start from zero
     there.
     """
 

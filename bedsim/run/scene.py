@@ -27,7 +27,7 @@ from bedsim.config.run_models import STANDARD_GRAVITY
 from bedsim.engine.contacts import COLLISION_MODEL_CODES
 from bedsim.engine.drag import DRAG_LAW_CODES
 from bedsim.engine.features import Features, combined, make_features
-from bedsim.engine.flow import Flow, make_flow
+from bedsim.engine.surface_flow import SurfaceFlow, make_surface_flow
 from bedsim.engine.layer import static_bed_layer_velocity
 from bedsim.engine.state import (
     MOBILE,
@@ -39,7 +39,7 @@ from bedsim.engine.state import (
     make_grains,
     make_physics,
 )
-from bedsim.engine.transport import advance_recording, advance_transport, prepare
+from bedsim.engine.transport import run_transport_steps_tracking, run_transport_steps, prepare
 
 GRID_HEADROOM_DIAMETERS = 25.0
 """Cell layers above the bed's top, in largest diameters: room for saltating grains (1)."""
@@ -51,7 +51,7 @@ class Scene:
 
     grains: Grains
     physics: Physics
-    flow: Flow
+    flow: SurfaceFlow
     kind: str
     applied_stress: float  # tau_0 (Pa)
     tau_star: float  # (1)
@@ -81,14 +81,14 @@ class Scene:
 
     def advance(self, n_steps: int) -> None:
         """Take ``n_steps`` transport steps of ``physics.time_step`` (s) each, in compiled code."""
-        advance_transport(self.grains, self.physics, self.flow, n_steps)
+        run_transport_steps(self.grains, self.physics, self.flow, n_steps)
 
-    def advance_recording(self, first_step: int, n_steps: int, every: int, out: np.ndarray) -> None:
+    def advance_tracking(self, first_step: int, n_steps: int, every: int, out: np.ndarray) -> None:
         """Take ``n_steps`` steps after step number ``first_step``, and after each step
         whose number is a multiple of ``every`` put the tracked grains' x, y, z (m), u,
         v, w (m/s), state and exposure (1) into the next row of ``out``, float64
         (rows, tracked, 8)."""
-        advance_recording(self.grains, self.physics, self.flow, first_step, n_steps, every, self.tracked, out)
+        run_transport_steps_tracking(self.grains, self.physics, self.flow, first_step, n_steps, every, self.tracked, out)
 
 
 def scene_features(config, *, energy_audit: bool = False) -> Features:
@@ -183,7 +183,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
     else:
         stress = config.flow.shear_stress_pa(rho_s, d50, fluid.density)
     floor = config.flow.layer_thickness_floor or d50
-    flow = make_flow(n, applied_stress=stress, fluid_density=fluid.density, area=lx * ly,
+    flow = make_surface_flow(n, applied_stress=stress, fluid_density=fluid.density, area=lx * ly,
                      thickness_floor=floor, shelter_length=config.shelter.length, d_max=d_max, entrainable=entrainable,
                      exposure_height=config.shelter.exposure_height or 0.0,
                      exposed_casters=config.shelter.casters == "exposed", features=features)

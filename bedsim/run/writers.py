@@ -36,7 +36,7 @@ SERIES = ("time", "phi", "layer_velocity", "n_mobile", "tau_drag_mobile", "tau_c
 """The record variables the summary needs, kept in memory as the run goes."""
 
 TRACK_COLUMNS = tuple(variable.name for variable in TRAJECTORY_VARIABLES)
-"""Columns of the buffer ``Scene.advance_recording`` fills, in the registry's order
+"""Columns of the buffer ``Scene.advance_tracking`` fills, in the registry's order
 (x, y, z, u, v, w, state, exposure), which is the kernel's (``tests/test_simulation.py``)."""
 
 
@@ -113,7 +113,7 @@ class TrajectoryWriter:
         step, every = sim.step, self.every
         rows = (step + n_steps) // every - step // every
         buffer = np.empty((rows, sim.scene.tracked.size, len(TRACK_COLUMNS)))
-        sim.scene.advance_recording(step, n_steps, every, buffer)
+        sim.scene.advance_tracking(step, n_steps, every, buffer)
         first = (step // every + 1) * every
         self.writer.append_block((first + every * np.arange(rows)) * sim.time_step,
                                  {name: _column(buffer, name) for name in self.names})

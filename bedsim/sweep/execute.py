@@ -149,7 +149,7 @@ def compile_scene(config: RunConfig, arrays: BedArrays, spec: BedSpec, features:
     """Compile, or load from the numba cache, every kernel a run of ``config`` calls
     (its step with ``features``, default the config's), by building its scene over the
     bed ``arrays`` settled from ``spec`` and advancing it one step. A run that records
-    trajectories calls the same compiled loop (``Scene.advance_recording``)."""
+    trajectories calls the same compiled loop (``Scene.advance_tracking``)."""
     Simulation.stretch(build_scene(config, arrays, spec, features=features), 1).run()
 
 

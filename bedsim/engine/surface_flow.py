@@ -1,6 +1,7 @@
-"""The state a run adds to the grain engine: the flow, the bed surface, the tallies.
+"""The state a run adds to the grain engine: the bed surface and the flow over it, and
+the run's tallies.
 
-``Flow`` is a named tuple of scalars and arrays that the transport step
+``SurfaceFlow`` is a named tuple of scalars and arrays that the transport step
 (``bedsim.engine.transport``) mutates in place beside ``Grains``. Units are SI.
 """
 
@@ -23,8 +24,8 @@ A_DRAG_TOTAL = 6  # streamwise drag on every grain that feels the flow, per unit
 A_DRAG_MOBILE = 7  # the part of it on moving grains (Pa)
 N_ACC = 8
 
-Flow = namedtuple(
-    "Flow",
+SurfaceFlow = namedtuple(
+    "SurfaceFlow",
     [
         "applied_stress",  # tau_0 (Pa)
         "fluid_density",  # rho_f (kg/m^3)
@@ -61,9 +62,9 @@ Flow = namedtuple(
 )
 
 
-def make_flow(n, *, applied_stress, fluid_density, area, thickness_floor, shelter_length, d_max,
+def make_surface_flow(n, *, applied_stress, fluid_density, area, thickness_floor, shelter_length, d_max,
               entrainable, exposure_height=0.0, exposed_casters=False, features=EVERYTHING):
-    """A fresh ``Flow`` for ``n`` grains. entrainable: bool (n,) grains that may move.
+    """A fresh ``SurfaceFlow`` for ``n`` grains. entrainable: bool (n,) grains that may move.
 
     applied_stress (Pa), fluid_density (kg/m^3), area (m^2), thickness_floor (m),
     shelter_length (diameters), d_max (m), exposure_height (radii above a grain's centre
@@ -79,7 +80,7 @@ def make_flow(n, *, applied_stress, fluid_density, area, thickness_floor, shelte
     def flags():
         return np.zeros(n, dtype=bool)
 
-    return Flow(
+    return SurfaceFlow(
         applied_stress=float(applied_stress),
         fluid_density=float(fluid_density),
         area=float(area),
