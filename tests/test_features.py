@@ -19,7 +19,7 @@ import pytest
 from bedsim.config.run_models import RunConfig
 from bedsim.engine import cells, collisions, contacts, drift, geometry, layer, shelter, surface, transport
 from bedsim.engine.features import EVERYTHING, ON, describe, make_features
-from bedsim.engine.state import C_ENERGY_GAINS, counters_dict
+from bedsim.engine.state import Counter, counters_dict
 from bedsim.run.scene import build_scene, scene_features
 
 from engine_helpers import physics, scene
@@ -114,7 +114,7 @@ def test_the_energy_audit_is_compiled_in_only_when_asked_for():
     # restitution above 1 makes the collision gain energy: only the audit notices
     audited, p_on = _head_on_collision(True, 1.5)
     silent, p_off = _head_on_collision(False, 1.5)
-    assert audited.counters[C_ENERGY_GAINS] == 1 and silent.counters[C_ENERGY_GAINS] == 0
+    assert audited.counters[Counter.ENERGY_GAINS] == 1 and silent.counters[Counter.ENERGY_GAINS] == 0
     assert np.array_equal(audited.vel, silent.vel) and np.array_equal(audited.pos, silent.pos)
     assert counters_dict(silent)["grain_collisions"] == 1
     for g, p, expected in ((audited, p_on, {"pair_energy"}), (silent, p_off, set())):
@@ -158,7 +158,7 @@ def test_each_specialised_step_moves_the_grains_exactly_like_the_general_step(sm
     for name in ("pos", "vel", "state", "exposure", "layer_velocity", "momentum", "supports"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert np.array_equal(special.flow.acc, general.flow.acc)
-    keep = np.arange(a.counters.size) != C_ENERGY_GAINS
+    keep = np.arange(a.counters.size) != Counter.ENERGY_GAINS
     assert np.array_equal(a.counters[keep], b.counters[keep])
     assert counters_dict(a)["plane_collisions"] + counters_dict(a)["static_collisions"] > 0
     if special.features.mobile_collisions is ON and special.kind == "saltation":

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bedsim.config.run_models import RunConfig
-from bedsim.engine.state import C_STEPS
+from bedsim.engine.state import Counter
 from bedsim.run.callbacks import KeepSeries
 from bedsim.run.diagnostics import (
     LOSS_VARIABLES,
@@ -54,7 +54,7 @@ def test_the_clock_counts_steps_and_intervals_and_calls_back_after_each(small_be
     assert log.calls == [("start", 0), *(("interval", k, k * dt) for k in (5, 10, 15, 20))]
     assert (sim.step, sim.intervals_done, sim.finished) == (20, 4, True)
     assert sim.sums.steps == 20
-    assert int(sc.grains.counters[C_STEPS]) == 20  # the engine's own step count
+    assert int(sc.grains.counters[Counter.STEPS]) == 20  # the engine's own step count
 
 
 def test_a_schedule_that_is_not_whole_intervals_is_refused(small_bed):

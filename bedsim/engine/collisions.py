@@ -28,11 +28,7 @@ from bedsim.engine.geometry import drift_to, minimum_image, support_normals
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import repredict_around, schedule
 from bedsim.engine.state import (
-    C_ENERGY_GAINS,
-    C_ENTRAIN_IMPACT,
-    C_GRAIN_COLLISIONS,
-    C_PLASTIC_CONTACTS,
-    C_STATIC_COLLISIONS,
+    Counter,
     M_BED_LOSS,
     M_PAIR_LOSS,
     STATIC,
@@ -101,7 +97,7 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     if p.features.energy_audit is not None:
         energy = g.mass[i] * (va[0] ** 2 + va[1] ** 2 + va[2] ** 2) + g.mass[j] * (ub[0] ** 2 + ub[1] ** 2 + ub[2] ** 2)
         if energy > g.mass[i] * (g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2) * (1.0 + ENERGY_TOLERANCE):
-            g.counters[C_ENERGY_GAINS] += 1
+            g.counters[Counter.ENERGY_GAINS] += 1
     g.vel[i, 0] = va[0]
     g.vel[i, 1] = va[1]
     g.vel[i, 2] = va[2]
@@ -110,7 +106,7 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     g.vel[j, 1] = ub[1]
     g.vel[j, 2] = ub[2]
     g.t_local[j] = now
-    g.counters[C_ENTRAIN_IMPACT] += 1
+    g.counters[Counter.ENTRAINMENTS_IMPACT] += 1
     schedule(g, p, j, now)
     repredict_around(g, p, j, now)
     return True
@@ -140,7 +136,7 @@ def collide_moving(g, p, i, j, t):
     ) * n[2]
     if rel <= p.plastic_speed:
         # a plastic contact: the group of touching grains around it at once
-        g.counters[C_PLASTIC_CONTACTS] += 1
+        g.counters[Counter.PLASTIC_CONTACTS] += 1
         plastic_group(g, p, i, t)
     else:
         before = pair_energy(g, i, j) if p.features.energy_audit is not None else 0.0
@@ -148,12 +144,12 @@ def collide_moving(g, p, i, j, t):
             g.vel[i], g.vel[j], g.mass[i], g.mass[j], n, p.restitution, p.collision_model, False,
         )
         if p.features.energy_audit is not None and pair_energy(g, i, j) > before * (1.0 + ENERGY_TOLERANCE):
-            g.counters[C_ENERGY_GAINS] += 1
+            g.counters[Counter.ENERGY_GAINS] += 1
         g.momentum[M_PAIR_LOSS] -= p.momentum_scale * gained
     g.count[i] += 1
     g.count[j] += 1
     g.events_in_step[j] += 1
-    g.counters[C_GRAIN_COLLISIONS] += 1
+    g.counters[Counter.GRAIN_COLLISIONS] += 1
 
 
 @kernel
@@ -165,7 +161,7 @@ def collide_static(g, p, i, j, t):
     ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[4])
     rz = g.pos[j, 2] - g.pos[i, 2]
     dist = math.sqrt(rx * rx + ry * ry + rz * rz)
-    g.counters[C_STATIC_COLLISIONS] += 1
+    g.counters[Counter.STATIC_COLLISIONS] += 1
     deposited = False
     if not strike_surface_grain(g, p, i, j, rx / dist, ry / dist, rz / dist, t):
         deposited = hit_obstacle(g, p, i, rx / dist, ry / dist, rz / dist, t)

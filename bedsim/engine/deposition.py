@@ -23,8 +23,7 @@ from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import note_events, repredict_around
 from bedsim.engine.state import (
-    C_DEPOSITIONS,
-    C_PLASTIC_CONTACTS,
+    Counter,
     M_BED_LOSS,
     M_DEPOSITION_LOSS,
     MOBILE,
@@ -184,7 +183,7 @@ def resting_contact(g, p, i, now):
 
     Returns True when the grain deposited.
     """
-    g.counters[C_PLASTIC_CONTACTS] += 1
+    g.counters[Counter.PLASTIC_CONTACTS] += 1
     # i's contacts with the bed, for the projection and the hold test: the group solve
     # changes velocities only
     normals = np.empty((MAX_CONTACTS, 3))
@@ -202,7 +201,7 @@ def resting_contact(g, p, i, now):
         chosen = np.empty(3, dtype=np.int64)
         if is_held(normals, m, force, p.hold_tolerance, chosen):
             deposit_during_drift(g, p, i, owners, chosen, now)
-            g.counters[C_DEPOSITIONS] += 1
+            g.counters[Counter.DEPOSITIONS] += 1
             return True
     return False
 

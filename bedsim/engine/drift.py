@@ -25,12 +25,7 @@ from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import cross_cell, note_events, schedule
 from bedsim.engine.profile import S_EVENTS, tick, tock
 from bedsim.engine.state import (
-    C_CELL_CROSSINGS,
-    C_DEPOSITIONS,
-    C_EVENT_CAP,
-    C_PLANE_COLLISIONS,
-    C_STALE_EVENTS,
-    C_STEPS,
+    Counter,
     EVENT_CELL,
     EVENT_PLANE,
     M_HALT_LOSS,
@@ -42,13 +37,13 @@ from bedsim.engine.state import (
 @kernel
 def halt(g, p, i):
     """Stop grain ``i``: it is caught in a train of more than p.max_events contacts in
-    this step (counted in C_EVENT_CAP; the stability check reports it)."""
+    this step (counted in Counter.EVENT_CAP_HITS; the stability check reports it)."""
     g.momentum[M_HALT_LOSS] += p.momentum_scale * g.mass[i] * g.vel[i, 0]
     g.vel[i, 0] = 0.0
     g.vel[i, 1] = 0.0
     g.vel[i, 2] = 0.0
     g.count[i] += 1
-    g.counters[C_EVENT_CAP] += 1
+    g.counters[Counter.EVENT_CAP_HITS] += 1
 
 
 @kernel
@@ -57,7 +52,7 @@ def drift(g, p, duration):
 
     On entry every mobile grain is at t_local = 0; on exit at t_local = 0 again with
     positions advanced by ``duration``. Deposited grains leave the mobile list. The
-    step count g.counters[C_STEPS] places the drift in its rule window (p.window_steps
+    step count g.counters[Counter.STEPS] places the drift in its rule window (p.window_steps
     steps, about REST_TIME): at the window's end every moving grain's motion over the
     window, and whether it was halted in any of its steps, update its stuck count for
     the jam rule.
@@ -65,7 +60,7 @@ def drift(g, p, duration):
     start = tick(p)
     n_mob = g.n_mobile[0]
     window_steps = p.window_steps
-    position = g.counters[C_STEPS] % window_steps
+    position = g.counters[Counter.STEPS] % window_steps
     window_end = position == window_steps - 1
     queue_clear(g.heap, g.heap_where, g.heap_size)
     if position == 0 and window_steps > 1:
@@ -89,7 +84,7 @@ def drift(g, p, duration):
         drift_to(g, i, t)
         partner = g.ev_partner[i]
         if partner >= 0 and g.count[partner] != g.ev_partner_count[i]:
-            g.counters[C_STALE_EVENTS] += 1
+            g.counters[Counter.STALE_EVENTS] += 1
             schedule(g, p, i, t)
             continue
         g.events_in_step[i] += 1
@@ -103,20 +98,20 @@ def drift(g, p, duration):
             else:
                 deposited = collide_static(g, p, i, partner, t)
         elif partner == EVENT_PLANE:
-            g.counters[C_PLANE_COLLISIONS] += 1
+            g.counters[Counter.PLANE_COLLISIONS] += 1
             if p.capture_on_plane:
                 g.pos[i, 2] = 0.0
                 owners = np.full(1, PLANE, dtype=np.int64)
                 chosen = np.array([0, -1, -1], dtype=np.int64)
                 deposit_during_drift(g, p, i, owners, chosen, t)
-                g.counters[C_DEPOSITIONS] += 1
+                g.counters[Counter.DEPOSITIONS] += 1
                 deposited = True
             else:
                 deposited = hit_obstacle(g, p, i, 0.0, 0.0, -1.0, t)
                 g.count[i] += 1
         elif partner == EVENT_CELL:
             g.events_in_step[i] -= 1
-            g.counters[C_CELL_CROSSINGS] += 1
+            g.counters[Counter.CELL_CROSSINGS] += 1
             cross_cell(g, i)
         if deposited:
             continue

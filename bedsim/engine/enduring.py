@@ -43,9 +43,7 @@ from bedsim.engine.geometry import drift_to, minimum_image
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import schedule
 from bedsim.engine.state import (
-    C_ENDURING_CONTACTS,
-    C_ENERGY_GAINS,
-    C_SOLVER_SWEEPS,
+    Counter,
     M_BED_LOSS,
     MOBILE,
     PLANE,
@@ -177,8 +175,8 @@ def solve_contacts(g, p, first, second, normal, count):
         if largest <= tolerance:
             break
     g.momentum[M_BED_LOSS] += p.momentum_scale * loss
-    g.counters[C_ENDURING_CONTACTS] += count
-    g.counters[C_SOLVER_SWEEPS] += sweeps
+    g.counters[Counter.ENDURING_CONTACTS] += count
+    g.counters[Counter.CONTACT_SWEEPS] += sweeps
     return sweeps
 
 
@@ -209,7 +207,7 @@ def resolve_enduring_contacts(g, p):
     before = kinetic_energy(g, g.mobile, n_mob) if audit else 0.0
     solve_contacts(g, p, first, second, normal, count)
     if audit and kinetic_energy(g, g.mobile, n_mob) > before * (1.0 + ENERGY_TOLERANCE):
-        g.counters[C_ENERGY_GAINS] += 1
+        g.counters[Counter.ENERGY_GAINS] += 1
     return count
 
 
@@ -280,7 +278,7 @@ def solve_group(g, p, members, size):
     before = kinetic_energy(g, members, size) if audit else 0.0
     solve_contacts(g, p, first, second, normal, count)
     if audit and kinetic_energy(g, members, size) > before * (1.0 + ENERGY_TOLERANCE):
-        g.counters[C_ENERGY_GAINS] += 1
+        g.counters[Counter.ENERGY_GAINS] += 1
     changed = 0
     for k in range(size):
         i = members[k]

@@ -15,7 +15,7 @@ from bedsim.engine.contacts import MAX_CONTACTS, is_held
 from bedsim.engine.deposition import deposit, hold_force, touching_contacts
 from bedsim.engine.enduring import MAX_GROUP, gather_group
 from bedsim.engine.jit import kernel
-from bedsim.engine.state import C_DEPOSITIONS, C_JAMMED_DEPOSITS, MOBILE
+from bedsim.engine.state import Counter, MOBILE
 
 STUCK_WINDOWS = 500
 """Consecutive rule windows (p.window_steps steps, about REST_TIME: 1 s in all) in
@@ -32,7 +32,7 @@ def deposit_members(g, p, cluster, size, members, jammed, normals, owners, chose
     """Bring to rest, in group order, the members of ``cluster[:size]`` flagged in
     ``members``, each on its best-fitting contacts among the static grains, the plane
     and the other flagged members (held or not: the caller has struck off the unheld
-    ones, or they are jammed). ``jammed`` counts them in C_JAMMED_DEPOSITS too.
+    ones, or they are jammed). ``jammed`` counts them in Counter.JAMMED_DEPOSITS too.
     normals, owners, chosen, force: scratch as in ``touching_contacts``, ``is_held``.
     Returns the number of grains deposited."""
     deposited = 0
@@ -43,9 +43,9 @@ def deposit_members(g, p, cluster, size, members, jammed, normals, owners, chose
             hold_force(g, p, i, force)
             is_held(normals, m, force, p.hold_tolerance, chosen)
             deposit(g, p, i, owners, chosen)
-            g.counters[C_DEPOSITIONS] += 1
+            g.counters[Counter.DEPOSITIONS] += 1
             if jammed:
-                g.counters[C_JAMMED_DEPOSITS] += 1
+                g.counters[Counter.JAMMED_DEPOSITS] += 1
             deposited += 1
     return deposited
 
@@ -65,7 +65,7 @@ def deposit_slow_clusters(g, p, members):
     on the bed. A group whose every grain has been stuck (halted, or all but still) for
     STUCK_WINDOWS rule windows running is jammed: the event-driven contacts cannot move it (frictionless grains wedged so
     that each contact drives the next), so it comes to rest where it is, each member
-    on its best-fitting contacts, held or not (counted in C_JAMMED_DEPOSITS; the bed's
+    on its best-fitting contacts, held or not (counted in Counter.JAMMED_DEPOSITS; the bed's
     n_unheld diagnostic reports such grains). With p.partial_jams (settling, for a
     batch that will not come to rest) the stuck members of a group come to rest so even
     while another member creeps, and the others may then be held by them

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 from collections import namedtuple
+from enum import IntEnum
 
 import numpy as np
 
@@ -23,41 +24,32 @@ EVENT_NONE = -1
 EVENT_PLANE = -2
 EVENT_CELL = -3
 
-# counters (int64) accumulated by the engine
-C_GRAIN_COLLISIONS = 0
-C_STATIC_COLLISIONS = 1
-C_PLANE_COLLISIONS = 2
-C_PLASTIC_CONTACTS = 3
-C_DEPOSITIONS = 4
-C_CELL_CROSSINGS = 5
-C_EVENT_CAP = 6
-C_STALE_EVENTS = 7
-C_STEPS = 8
-C_ENTRAIN_DRAG = 9
-C_ENTRAIN_IMPACT = 10
-C_JAMMED_DEPOSITS = 11
-C_ENERGY_GAINS = 12
-C_ENDURING_CONTACTS = 13
-C_SOLVER_SWEEPS = 14
-N_COUNTERS = 15
 
-COUNTER_NAMES = (
-    "grain_collisions",
-    "static_collisions",
-    "plane_collisions",
-    "plastic_contacts",
-    "depositions",
-    "cell_crossings",
-    "event_cap_hits",
-    "stale_events",
-    "steps",
-    "entrainments_drag",
-    "entrainments_impact",
-    "jammed_deposits",
-    "energy_gains",
-    "enduring_contacts",
-    "contact_sweeps",
-)
+class Counter(IntEnum):
+    """The counters (int64) the engine adds to in ``Grains.counters``, one index each; the
+    lower-case member names are their names everywhere else (``COUNTER_NAMES``: run.nc,
+    summary.json, the benchmarks)."""
+
+    GRAIN_COLLISIONS = 0  # collisions between two moving grains
+    STATIC_COLLISIONS = 1  # collisions of a moving grain with a static one
+    PLANE_COLLISIONS = 2  # collisions with the plane z = 0
+    PLASTIC_CONTACTS = 3  # contacts approached slower than the plastic speed, in the drift
+    DEPOSITIONS = 4  # grains that came to rest
+    CELL_CROSSINGS = 5  # moves of a grain into the next cell
+    EVENT_CAP_HITS = 6  # grains halted by the per-step event cap
+    STALE_EVENTS = 7  # predicted events dropped because the partner had changed
+    STEPS = 8  # steps taken
+    ENTRAINMENTS_DRAG = 9  # static grains entrained by the flow's drag
+    ENTRAINMENTS_IMPACT = 10  # static grains dislodged by an impact
+    JAMMED_DEPOSITS = 11  # grains of jammed groups brought to rest where they were
+    ENERGY_GAINS = 12  # collisions or solves that gained kinetic energy (the energy audit)
+    ENDURING_CONTACTS = 13  # slow contacts solved together before the drifts
+    CONTACT_SWEEPS = 14  # projected Gauss-Seidel sweeps of those solves
+
+
+N_COUNTERS = len(Counter)
+COUNTER_NAMES = tuple(member.name.lower() for member in Counter)
+"""The counters' names, in index order."""
 
 # streamwise momentum accumulators (kg m/s), g.momentum[...]: what the moving grains
 # gain from drag in the half-kicks, and where they lose it. Momentum counts the added

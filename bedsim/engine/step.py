@@ -20,7 +20,7 @@ from bedsim.engine.enduring import resolve_enduring_contacts
 from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.jit import kernel
-from bedsim.engine.state import C_STEPS, M_SUPPLY, MOBILE
+from bedsim.engine.state import Counter, M_SUPPLY, MOBILE
 
 
 @kernel
@@ -55,7 +55,7 @@ def grain_step(g, p):
     drift(g, p, p.time_step)
     deposit_slow_clusters(g, p, g.scratch_flags)
     kick_all(g, p, h)
-    g.counters[C_STEPS] += 1
+    g.counters[Counter.STEPS] += 1
 
 
 @kernel

@@ -62,7 +62,7 @@ from bedsim.engine.profile import (
     tock,
 )
 from bedsim.engine.shelter import exposure_at, mark_previous_wakes, mark_wakes, update_mobile_exposures
-from bedsim.engine.state import C_ENTRAIN_DRAG, C_STEPS, MOBILE, STATIC
+from bedsim.engine.state import Counter, MOBILE, STATIC
 from bedsim.engine.step import kick_all
 from bedsim.engine.surface import flag, flag_downstream, hold_range, rebuild_surface, refresh_column, sort_by_height
 
@@ -193,7 +193,7 @@ def flow_and_entrainment(g, p, f):
         if push > f.hold_upper[i] * HOLD_MARGIN or push < f.hold_lower[i] / HOLD_MARGIN:
             release_static(g, i)
             g.t_local[i] = 0.0
-            g.counters[C_ENTRAIN_DRAG] += 1
+            g.counters[Counter.ENTRAINMENTS_DRAG] += 1
 
 
 @kernel
@@ -248,7 +248,7 @@ def transport_step(g, p, f):
     kick_all(g, p, h)
     t = tock(p, S_KICK, t)
     accumulate(g, f)
-    g.counters[C_STEPS] += 1
+    g.counters[Counter.STEPS] += 1
     tock(p, S_ACCUMULATE, t)
 
 

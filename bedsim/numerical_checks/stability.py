@@ -191,7 +191,7 @@ def run_case(case: StabilityCase) -> CaseResult:
     from bedsim.bed.settle import settle_bed
     from bedsim.config.io import normalised_toml
     from bedsim.config.models import SettleConfig
-    from bedsim.engine.state import C_ENERGY_GAINS, counters_dict
+    from bedsim.engine.state import Counter, counters_dict
     from bedsim.run.diagnostics import Tallies, collision_count, entrainment_count, momentum_budget
     from bedsim.run.scene import build_scene, scene_features
     from bedsim.run.simulation import Simulation
@@ -217,7 +217,7 @@ def run_case(case: StabilityCase) -> CaseResult:
     if abs(residual) > BUDGET_TOLERANCE * max(abs(supply), 1e-300):
         failures.append(f"momentum budget residual {residual:.3e} kg m/s against a supply of {supply:.3e}")
     counts = counters_dict(g)
-    if g.counters[C_ENERGY_GAINS]:
+    if g.counters[Counter.ENERGY_GAINS]:
         failures.append(f"{counts['energy_gains']} collisions gained kinetic energy")
     figures = {
         "grains": float(g.diameter.size),

@@ -1,7 +1,7 @@
 """What a stretch of a run measured, computed in one place from the engine's tallies.
 
 The engine keeps running tallies: per-step interval sums in ``SurfaceFlow.acc`` (the
-``engine.flow.A_*`` slots), cumulative counters in ``Grains.counters`` (``C_*``) and
+``engine.surface_flow.A_*`` slots), cumulative counters in ``Grains.counters`` (``state.Counter``) and
 cumulative streamwise momentum exchanges in ``Grains.momentum`` (``M_*``, kg m/s).
 Everything a run reports over an interval, and every total over a whole run, is made
 here from those: the transport rate phi, the momentum budget and its parts, the
@@ -28,12 +28,7 @@ from bedsim.engine.surface_flow import (
     A_VOLUME_FLUX,
 )
 from bedsim.engine.state import (
-    C_DEPOSITIONS,
-    C_ENTRAIN_DRAG,
-    C_ENTRAIN_IMPACT,
-    C_GRAIN_COLLISIONS,
-    C_PLANE_COLLISIONS,
-    C_STATIC_COLLISIONS,
+    Counter,
     M_BED_LOSS,
     M_DEPOSITION_LOSS,
     M_HALT_LOSS,
@@ -60,18 +55,18 @@ SUMS_STATE = ("momentum", "counters", "mobile_momentum", "mobile_ux_sum", "grain
 def collision_count(counters: np.ndarray) -> int:
     """Collisions of moving grains with moving grains, static grains and the plane (1),
     from a vector of engine counters (``Grains.counters`` or a difference of two)."""
-    return int(counters[C_GRAIN_COLLISIONS] + counters[C_STATIC_COLLISIONS] + counters[C_PLANE_COLLISIONS])
+    return int(counters[Counter.GRAIN_COLLISIONS] + counters[Counter.STATIC_COLLISIONS] + counters[Counter.PLANE_COLLISIONS])
 
 
 def entrainment_count(counters: np.ndarray) -> int:
     """Entrainments by drag and by impact (1), from a vector of engine counters."""
-    return int(counters[C_ENTRAIN_DRAG] + counters[C_ENTRAIN_IMPACT])
+    return int(counters[Counter.ENTRAINMENTS_DRAG] + counters[Counter.ENTRAINMENTS_IMPACT])
 
 
 @dataclass(frozen=True)
 class Tallies:
     """The engine's cumulative tallies at one moment: the momentum exchanges (kg m/s,
-    by ``M_*`` part), the counters (1, by ``C_*``) and the streamwise momentum of the
+    by ``M_*`` part), the counters (1, by ``state.Counter``) and the streamwise momentum of the
     moving grains, added mass included (kg m/s)."""
 
     momentum: np.ndarray
@@ -167,9 +162,9 @@ class IntervalSums:
             **{name: budget[name] for name in LOSS_VARIABLES},
             "mobile_momentum_rate": budget["change"],
             "momentum_budget_residual": budget["residual"],
-            "entrainments_drag": int(d_c[C_ENTRAIN_DRAG]),
-            "entrainments_impact": int(d_c[C_ENTRAIN_IMPACT]),
-            "depositions": int(d_c[C_DEPOSITIONS]),
+            "entrainments_drag": int(d_c[Counter.ENTRAINMENTS_DRAG]),
+            "entrainments_impact": int(d_c[Counter.ENTRAINMENTS_IMPACT]),
+            "depositions": int(d_c[Counter.DEPOSITIONS]),
             "collisions": collision_count(d_c),
         }
         self.momentum = now.momentum
