@@ -20,8 +20,9 @@ notebooks), ``stats`` (equilibrium start, batch means, standard errors), ``codes
 folders), ``left_out`` (figures left out with a reason), ``pause`` (test-only pause
 points), ``progress`` (progress bars), ``provenance`` (the source and history of written
 files), ``textformat`` (values written briefly), ``vtk_export`` (ParaView files), and
-the benchmarks of ``make bench``: ``bench``, ``bench_contacts``, ``bench_transport``,
-``bench_profile``, ``bench_yade``, with ``bench_scaling`` (docs/scaling.md).
+``digests`` (six short runs' digests, to show an engine change moved nothing), and the
+benchmarks of ``make bench``: ``bench``, ``bench_contacts``, ``bench_transport``,
+``bench_profile``, ``bench_yade`` (and ``bench_scaling``, docs/scaling.md).
 """
 
 import os
