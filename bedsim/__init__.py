@@ -19,7 +19,7 @@ notebooks), ``stats`` (equilibrium start, batch means, standard errors), ``codes
 ``interrupt`` (SIGINT and SIGTERM that keep the work), ``locks`` (locks on beds and run
 folders), ``left_out`` (figures left out with a reason), ``pause`` (test-only pause
 points), ``progress`` (progress bars), ``provenance`` (the source and history of written
-files), ``textformat`` (values written briefly), ``vtk_export`` (ParaView files), and
+files), ``textformat`` (values written briefly), ``vtk_export`` (ParaView files),
 ``digests`` (six short runs' digests, to show an engine change moved nothing), and the
 benchmarks of ``make bench``: ``bench``, ``bench_contacts``, ``bench_transport``,
 ``bench_profile``, ``bench_yade`` (and ``bench_scaling``, docs/scaling.md).
