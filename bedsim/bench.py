@@ -13,7 +13,6 @@ events per moving grain per step. Run as ``python -m bedsim.bench [--grains N ..
 from __future__ import annotations
 
 import argparse
-import hashlib
 import math
 import resource
 import sys
@@ -23,6 +22,7 @@ import numpy as np
 
 from bedsim.bed.settle import settle_bed
 from bedsim.config.models import SettleConfig
+from bedsim.digests import digest_of
 from bedsim.engine.state import event_bin_labels
 
 PAPER_GRAINS = 50_000
@@ -49,11 +49,8 @@ def scaled_config(n_grains: int) -> SettleConfig:
 
 
 def arrays_digest(bed) -> str:
-    """sha256 (first 16 hex) of a bed's arrays, to compare runs."""
-    h = hashlib.sha256()
-    for name in ("x", "y", "z", "diameter", "supports"):
-        h.update(np.ascontiguousarray(getattr(bed, name)).tobytes())
-    return h.hexdigest()[:16]
+    """``digests.digest_of`` a bed's positions, diameters and supports, to compare settles."""
+    return digest_of([getattr(bed, name) for name in ("x", "y", "z", "diameter", "supports")])
 
 
 def events_of(counts: dict, prefix: str = "events_") -> int:

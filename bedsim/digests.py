@@ -53,13 +53,18 @@ def case_configs():
     return {name: RunConfig.model_validate({"bed": BED, **tables}) for name, tables in CASES}
 
 
-def state_digest(grains, flow) -> str:
-    """sha256 (first 16 hex) of the grains' and the flow's state that a run carries on."""
+def digest_of(arrays) -> str:
+    """sha256 (first 16 hex) of the bytes of ``arrays`` in order (C order each)."""
     h = hashlib.sha256()
-    for name in ("pos", "vel", "state", "supports", "layer_velocity", "momentum", "counters", "exposure"):
-        h.update(np.ascontiguousarray(getattr(grains, name)).tobytes())
-    h.update(np.ascontiguousarray(flow.acc).tobytes())
+    for array in arrays:
+        h.update(np.ascontiguousarray(array).tobytes())
     return h.hexdigest()[:16]
+
+
+def state_digest(grains, flow) -> str:
+    """``digest_of`` the grains' and the flow's state that a run carries on."""
+    names = ("pos", "vel", "state", "supports", "layer_velocity", "momentum", "counters", "exposure")
+    return digest_of([*(getattr(grains, name) for name in names), flow.acc])
 
 
 def run_case(config) -> tuple[str, int]:

@@ -6,7 +6,6 @@ another run fails here, on CI of whatever machine it is, instead of in a figure.
 
 from __future__ import annotations
 
-import hashlib
 
 import numpy as np
 import pytest
@@ -15,6 +14,7 @@ from bedsim.bed.settle import settle_bed
 from bedsim.bench import arrays_digest
 from bedsim.config.models import BedSpec, SettleConfig, SettlingSpec
 from bedsim.config.run_models import RunConfig
+from bedsim.digests import digest_of
 from bedsim.engine.transport import run_transport_steps
 from bedsim.run.scene import build_scene
 from bedsim.run.simulation import Simulation
@@ -37,11 +37,10 @@ TRANSCENDENTALS = ("exp", "exp2", "expm1", "log", "log2", "log10", "log1p", "pow
 
 
 def state_digest(grains) -> str:
-    """sha256 (first 16 hex) of the grains' positions, velocities, states and U_s."""
-    h = hashlib.sha256()
-    for name in ("pos", "vel", "state", "supports", "layer_velocity", "momentum", "counters"):
-        h.update(np.ascontiguousarray(getattr(grains, name)).tobytes())
-    return h.hexdigest()[:16]
+    """``digests.digest_of`` the grains' positions, velocities, states, supports,
+    U_s, momentum and counters."""
+    names = ("pos", "vel", "state", "supports", "layer_velocity", "momentum", "counters")
+    return digest_of([getattr(grains, name) for name in names])
 
 
 @pytest.fixture(scope="module")
