@@ -14,6 +14,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -88,9 +89,21 @@ class Killing:
     folder: Path
 
 
+_NETCDF = threading.Lock()
+"""Held while a case reads its files: the netCDF/HDF5 library is not thread-safe, and two
+cases reading beds from two threads at once crashed a test process (a segfault in
+``read_bed``)."""
+
+
 def _sound(folder: Path) -> list[str]:
     """What is wrong with the files bedsim would read in ``folder`` (empty when all are sound):
-    stored beds, run files and checkpoints."""
+    stored beds, run files and checkpoints. Called from the cases' threads, one at a time."""
+    with _NETCDF:
+        return _problems(folder)
+
+
+def _problems(folder: Path) -> list[str]:
+    """``_sound``'s checks, file by file."""
     problems = []
     for bed in (folder / "runs" / "beds").glob("*.nc"):
         try:

@@ -79,7 +79,10 @@ def _groups() -> list[tuple[float, str, list]]:
 
 
 def share(worker: int, workers: int) -> list:
-    """The steps (``"settle"`` or a Features) that process ``worker`` of ``workers`` compiles."""
+    """The steps (``"settle"`` or a Features) that process ``worker`` of ``workers`` compiles.
+    A process that pytest-xdist started to replace a crashed one (``worker`` >= ``workers``)
+    takes the share of the one it replaces, from the cache its work left."""
+    worker %= workers
     loads = [0.0] * workers
     shares: list[list] = [[] for _ in range(workers)]
     for cost, _, units in _groups():
