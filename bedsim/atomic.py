@@ -8,6 +8,7 @@ reader never sees a half-written file, because `os.replace` within one folder is
 from __future__ import annotations
 
 import os
+import re
 import secrets
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -15,7 +16,33 @@ from pathlib import Path
 
 from bedsim.pause import pause_point
 
-__all__ = ["atomic_output", "write_text_atomic"]
+__all__ = ["atomic_output", "write_text_atomic", "is_leftover", "remove_leftovers"]
+
+
+_TOKEN_HEX = 12
+"""Length of the random part of a temporary name (``secrets.token_hex(6)``)."""
+
+
+def _temporary_beside(target: Path, suffix: str = "") -> Path:
+    """A fresh temporary name beside ``target``: ``.<name>.<random>.tmp<suffix>``."""
+    return target.with_name(f".{target.name}.{secrets.token_hex(_TOKEN_HEX // 2)}.tmp{suffix}")
+
+
+def is_leftover(path: Path, name: str | None = None) -> bool:
+    """Whether ``path`` is a temporary file an atomic write left when its process was
+    killed before the rename (``.<name>.<random>.tmp...``); with ``name``, one left by a
+    write of that file name only."""
+    match = re.fullmatch(rf"\.(.+)\.[0-9a-f]{{{_TOKEN_HEX}}}\.tmp(\..*)?", path.name)
+    return match is not None and (name is None or match.group(1) == name)
+
+
+def remove_leftovers(target: str | os.PathLike[str]) -> None:
+    """Remove the temporaries that killed atomic writes of ``target`` left beside it.
+    Only for a caller that holds a lock excluding every other writer of ``target``."""
+    target = Path(target)
+    for entry in target.parent.glob(f".{target.name}.*.tmp*"):
+        if is_leftover(entry, target.name):
+            entry.unlink(missing_ok=True)
 
 
 def _fsync_file(path: Path) -> None:
@@ -40,7 +67,7 @@ def atomic_output(path: str | os.PathLike[str], *, keep_suffix: bool = False,
     """
     target = Path(path)
     suffix = target.suffix if keep_suffix else ""
-    temporary = target.with_name(f".{target.name}.{secrets.token_hex(6)}.tmp{suffix}")
+    temporary = _temporary_beside(target, suffix)
     try:
         yield temporary
         _fsync_file(temporary)
@@ -51,8 +78,9 @@ def atomic_output(path: str | os.PathLike[str], *, keep_suffix: bool = False,
         raise
 
 
-def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
-    """Write `text` (UTF-8) to `path` atomically: temporary file in the same folder + rename."""
-    with atomic_output(path) as temporary:
+def write_text_atomic(path: str | os.PathLike[str], text: str, *, rename_pause: str = "atomic-rename") -> None:
+    """Write `text` (UTF-8) to `path` atomically: temporary file in the same folder + rename.
+    rename_pause: as for `atomic_output`."""
+    with atomic_output(path, rename_pause=rename_pause) as temporary:
         with open(temporary, "x", encoding="utf-8", newline="\n") as handle:
             handle.write(text)

@@ -12,8 +12,9 @@ signal, or SIGKILL, at that exact point. The points:
 - ``checkpoint-write``: half of a checkpoint's bytes are in its temporary file;
 - ``checkpoint-rename``: the checkpoint's temporary file is whole, before the rename;
 - ``settle``: a bed about to be settled into the shared cache, its lock held;
-- ``atomic-rename``: a file written by `bedsim.atomic` (bed, config.toml, summary.json,
-  sweep.toml) is whole under its temporary name, before the rename.
+- ``atomic-rename``: a file written by `bedsim.atomic` (bed, config.toml, summary.json)
+  is whole under its temporary name, before the rename;
+- ``sweep-spec-rename``: likewise for a sweep folder's sweep.toml.
 """
 
 from __future__ import annotations

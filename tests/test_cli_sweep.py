@@ -378,3 +378,18 @@ def test_bed_seeds_settle_one_bed_each_and_collect_tells_them_apart(workdir: Pat
     assert len(set(collected["bed_hash"].values)) == 2
     first, second = (read_bed(path)[0] for path in sorted((workdir / "runs" / "beds").glob("*.nc")))
     assert not np.array_equal(first.x, second.x), "replicates stand on different beds"
+
+
+def test_the_temporary_of_a_killed_sweep_toml_write_does_not_make_the_folder_another_sweeps(
+        workdir: Path, small_bed) -> None:
+    folder = workdir / "killed"
+    folder.mkdir()
+    leftover = folder / ".sweep.toml.0123456789ab.tmp"
+    leftover.write_text("[sweep]\n")
+    (workdir / "killed.toml").write_text(sweep_toml(small_bed.path, folder))
+    assert_ran(invoke("sweep", "killed.toml", "--dry-run"))
+    assert leftover.exists(), "a dry run changed the folder"
+    (folder / ".notes.txt.0123456789ab.tmp").write_text("mine\n")
+    refused = invoke("sweep", "killed.toml", "--dry-run")
+    assert refused.exit_code == 2
+    assert_one_line_error(refused.stderr, "is not empty and holds no sweep.toml")

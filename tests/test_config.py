@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from pydantic import Field, ValidationError
 
+from bedsim.atomic import atomic_output, is_leftover, remove_leftovers
 from bedsim.config.base import StrictModel, table_models
 from bedsim.config.introspect import iter_fields, unit_of
 from bedsim.config.io import (
@@ -205,6 +206,25 @@ def test_write_text_atomic_replaces_and_leaves_no_temporaries(tmp_path: Path) ->
     write_text_atomic(target, "x = 2\n")
     assert target.read_text() == "x = 2\n"
     assert [p.name for p in tmp_path.iterdir()] == ["a.toml"]
+
+
+def test_only_the_temporaries_of_killed_writes_of_a_file_are_its_leftovers(tmp_path: Path) -> None:
+    target = tmp_path / "a.toml"
+    with pytest.raises(KeyboardInterrupt), atomic_output(target) as temporary:
+        temporary.write_text("x = 1\n")
+        kept = tmp_path / f"{temporary.name}.kept"  # what a SIGKILL would leave
+        kept.write_bytes(temporary.read_bytes())
+        raise KeyboardInterrupt
+    kept.rename(tmp_path / kept.name.removesuffix(".kept"))
+    others = [tmp_path / name for name in (".b.toml.0123456789ab.tmp", "a.toml.0123456789ab.tmp",
+                                            ".a.toml.0123.tmp", "notes.txt")]
+    for other in others:
+        other.write_text("mine\n")
+    [leftover] = [p for p in tmp_path.iterdir() if is_leftover(p, "a.toml")]
+    assert leftover.name.startswith(".a.toml.") and is_leftover(others[0])
+    assert not any(is_leftover(p) for p in others[1:])
+    remove_leftovers(target)
+    assert not leftover.exists() and all(p.exists() for p in others)
 
 
 def test_error_paths_through_a_discriminated_union_name_the_intended_form() -> None:

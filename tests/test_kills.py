@@ -76,6 +76,7 @@ KILLS = (
        Kill("run-in-the-summary-rename", RUN, pause="atomic-rename:2")]
     + [Kill(f"sweep-at-{t}s", SWEEP, after_s=t) for t in _instants(3, 0.5, 4.5, 3)]
     + [Kill(f"sweep-two-workers-at-{t}s", [*SWEEP, "--workers", "2"], after_s=t) for t in _instants(2, 2.5, 5.0, 4)]
+    + [Kill("sweep-in-the-spec-rename", [*SWEEP, "--workers", "2"], pause="sweep-spec-rename")]
 )
 
 

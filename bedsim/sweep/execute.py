@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from bedsim import interrupt
-from bedsim.atomic import write_text_atomic
+from bedsim.atomic import is_leftover, remove_leftovers, write_text_atomic
 from bedsim.bed.arrays import BedArrays
 from bedsim.config.io import load_config, normalised_toml
 from bedsim.config.models import BedSpec
@@ -101,7 +101,8 @@ def _stored_sweep(folder: Path) -> SweepConfig | None:
 
 def check_sweep_folder(sweep: SweepConfig, folder: Path, runs: Sequence[SweptRun] | None = None) -> bool:
     """Refuse a sweep folder that is a file, that holds another sweep, or that holds
-    other files and no sweep.toml; return whether ``sweep``'s spec is to be stored
+    other files and no sweep.toml (a lock, or the temporary of a killed sweep.toml write,
+    does not count); return whether ``sweep``'s spec is to be stored
     there (no sweep.toml yet, or ``sweep`` extends the stored one).
 
     The sweep stored there (its sweep.toml) is another one unless one of the two holds
@@ -113,7 +114,8 @@ def check_sweep_folder(sweep: SweepConfig, folder: Path, runs: Sequence[SweptRun
         raise BedsimError(f"sweep folder {folder} is a file: give another [sweep] out")
     other = _stored_sweep(folder)
     if other is None:
-        if folder.is_dir() and any(not is_lock_file(entry) for entry in folder.iterdir()):
+        if folder.is_dir() and any(not (is_lock_file(entry) or is_leftover(entry, SWEEP_FILE))
+                                   for entry in folder.iterdir()):
             raise BedsimError(f"{folder} is not empty and holds no {SWEEP_FILE}: give another [sweep] out")
         return True
     if normalised_toml(other.identity()) == normalised_toml(sweep.identity()):
@@ -138,8 +140,9 @@ def _claimed_sweep_folder(sweep: SweepConfig, folder: Path, runs: Sequence[Swept
     with folder_lock(folder, "sweep folder"):
         store = check_sweep_folder(sweep, folder, runs)
         try:
+            remove_leftovers(folder / SWEEP_FILE)  # of a sweep killed while writing it
             if store:
-                write_text_atomic(folder / SWEEP_FILE, normalised_toml(sweep))
+                write_text_atomic(folder / SWEEP_FILE, normalised_toml(sweep), rename_pause="sweep-spec-rename")
         except OSError as error:
             raise BedsimError(f"cannot write sweep folder {folder}: {error.strerror or error}") from None
         yield
