@@ -13,11 +13,10 @@ not depend on the bed).
 
 What a scene leaves out of its compiled step (``engine.features``) is
 measured on one state: after the spin-up the state is copied, and the step as the
-scene compiles it and a variant of it (sheltering compiled out; the energy audit
-compiled in) each run the same stretch from that copy, in turns, the fastest of
-three turns counting. The table of comparisons gives both costs per step and their
-ratio; the lines under it give the saltation cost on the two beds, the share of a
-10 Pa step that sheltering costs, and what the energy audit adds.
+scene compiles it and a variant of it (sheltering compiled out) each run the same
+stretch from that copy, in turns, the fastest of three turns counting. The table of
+comparisons gives both costs per step and their ratio; the lines under it give the
+saltation cost on the two beds and the share of a 10 Pa step that sheltering costs.
 
 Run as ``python -m bedsim.bench_transport [--quick] [--small] [--only TEXT]``:
 ``--quick`` shortens every stretch tenfold, ``--small`` puts every case on a small
@@ -50,7 +49,7 @@ BEDS = {"paper": PAPER, "deep": DEEP, "tenth": SMALL}
 TURNS = 3
 """Turns of each step variant in a comparison; the fastest counts (1)."""
 
-COMPARISONS = ("sheltering", "energy_audit")
+COMPARISONS = ("sheltering",)
 """Variants of a scene's step: its feature set with this switch flipped."""
 
 CASES = (
@@ -64,8 +63,6 @@ CASES = (
     ("transport 10 Pa, no shelter", "transport", 10.0, 2.0, 6.0, "paper", 0.0, None, None),
     ("saltation, 1 grain, bed a tenth the size", "saltation", 0.0, 1.0, 20.0, "tenth", 8.0, None, None),
     ("transport 10 Pa: sheltering compiled out", "transport", 10.0, 2.0, 6.0, "paper", 8.0, None, "sheltering"),
-    ("transport 10 Pa: energy audit compiled in", "transport", 10.0, 2.0, 6.0, "paper", 8.0, None,
-     "energy_audit"),
 )
 
 
@@ -256,11 +253,6 @@ def _summary(results: dict[str, dict]) -> list[str]:
         lines.append(f"- sheltering's share of a 10 Pa step: {100 * (1 - shelter['variant_ratio']):.0f} % "
                      f"({shelter['wall_per_step_us']:.0f} us with it, {shelter['variant_wall_per_step_us']:.0f} us "
                      f"without, from the same state)")
-    audit = results.get("transport 10 Pa: energy audit compiled in")
-    if audit:
-        lines.append(f"- the energy audit adds {100 * (audit['variant_ratio'] - 1):+.1f} % to a 10 Pa step "
-                     f"({audit['wall_per_step_us']:.0f} us without it, {audit['variant_wall_per_step_us']:.0f} us "
-                     f"with it); not requested, it is not compiled in")
     return lines
 
 

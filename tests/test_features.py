@@ -18,7 +18,7 @@ import pytest
 
 from bedsim.config.run_models import RunConfig
 from bedsim.engine import cells, collisions, contacts, drift, geometry, layer, shelter, surface, transport
-from bedsim.engine.features import EVERYTHING, ON, describe, make_features
+from bedsim.engine.features import EVERYTHING, describe
 from bedsim.engine.state import Counter, counters_dict
 from bedsim.run.scene import build_scene, scene_features
 
@@ -36,7 +36,7 @@ WAKE_CODE = (shelter.exposure_at, cells.wake_strip, shelter.mark_wake, shelter.m
              shelter.update_mobile_exposures)
 LAYER_CODE = (layer.merged_thickness, surface.sort_by_height)  # h_s, beside the U_s update
 IMPACT_CODE = (collisions.strike_surface_grain, contacts.impact_on_static, geometry.support_normals)
-PAIR_CODE = (contacts.collide_mobile_pair,)
+ALWAYS_CODE = (contacts.collide_mobile_pair, collisions.pair_energy)  # pair collisions, the energy audit
 
 
 def _config(small_bed, tables) -> RunConfig:
@@ -75,14 +75,11 @@ def _names(kernels) -> set[str]:
 
 def test_scene_features_follow_the_config(small_bed):
     on = describe(scene_features(_config(small_bed, TRANSPORT)))
-    assert on == {"coupled_flow": True, "impact_entrainment": True, "mobile_collisions": True,
-                  "sheltering": True, "energy_audit": False}
+    assert on == {"coupled_flow": True, "impact_entrainment": True, "sheltering": True}
     assert not describe(scene_features(_config(small_bed, NO_SHELTER)))["sheltering"]
-    assert describe(scene_features(_config(small_bed, TRANSPORT), energy_audit=True))["energy_audit"]
-    one = describe(scene_features(_config(small_bed, SALTATION_ONE)))
-    assert one == {"coupled_flow": False, "impact_entrainment": False, "mobile_collisions": False,
-                   "sheltering": True, "energy_audit": False}
-    assert describe(scene_features(_config(small_bed, SALTATION_SEVERAL)))["mobile_collisions"]
+    for saltation in (SALTATION_ONE, SALTATION_SEVERAL):
+        assert describe(scene_features(_config(small_bed, saltation))) == {
+            "coupled_flow": False, "impact_entrainment": False, "sheltering": True}
 
 
 def test_a_step_without_sheltering_contains_no_wake_or_exposure_code(small_bed):
@@ -92,33 +89,29 @@ def test_a_step_without_sheltering_contains_no_wake_or_exposure_code(small_bed):
         assert found == expected, tables
 
 
-def test_the_saltation_step_contains_no_layer_update_impact_entrainment_or_pair_collisions(small_bed):
-    candidates = LAYER_CODE + IMPACT_CODE + PAIR_CODE
-    for tables, expected in ((TRANSPORT, _names(candidates)), (SALTATION_ONE, set()),
-                             (SALTATION_SEVERAL, _names(PAIR_CODE))):
+def test_the_saltation_step_contains_no_layer_update_or_impact_entrainment(small_bed):
+    candidates = LAYER_CODE + IMPACT_CODE + ALWAYS_CODE
+    for tables, expected in ((TRANSPORT, _names(candidates)), (SALTATION_ONE, _names(ALWAYS_CODE))):
         sc = _scene(small_bed, tables)
         found = _compiled_in(transport.transport_step, (sc.grains, sc.physics, sc.flow), candidates)
         assert found == expected, tables
 
 
-def _head_on_collision(audit, restitution):
+def _head_on_collision(restitution):
     """Two 4 mm grains meeting head on at 2 m/s; returns the grains after one drift."""
     g = scene([(0.015, 0.02, 0.02), (0.025, 0.02, 0.02)], [0.004, 0.004], [True, True])
     g.vel[0, 0], g.vel[1, 0] = 1.0, -1.0
-    p = physics(dt=1e-2, restitution=restitution, features=make_features(energy_audit=audit))
+    p = physics(dt=1e-2, restitution=restitution)
     drift.drift(g, p, p.time_step)
     return g, p
 
 
-def test_the_energy_audit_is_compiled_in_only_when_asked_for():
-    # restitution above 1 makes the collision gain energy: only the audit notices
-    audited, p_on = _head_on_collision(True, 1.5)
-    silent, p_off = _head_on_collision(False, 1.5)
-    assert audited.counters[Counter.ENERGY_GAINS] == 1 and silent.counters[Counter.ENERGY_GAINS] == 0
-    assert np.array_equal(audited.vel, silent.vel) and np.array_equal(audited.pos, silent.pos)
-    assert counters_dict(silent)["grain_collisions"] == 1
-    for g, p, expected in ((audited, p_on, {"pair_energy"}), (silent, p_off, set())):
-        assert _compiled_in(drift.drift, (g, p, p.time_step), (collisions.pair_energy,)) == expected
+@pytest.mark.parametrize("restitution, gains", [(1.5, 1), (1.0, 0), (0.5, 0)])
+def test_the_energy_audit_counts_a_collision_that_gains_kinetic_energy_and_only_that(restitution, gains):
+    g, _ = _head_on_collision(restitution)
+    assert counters_dict(g)["grain_collisions"] == 1
+    assert np.allclose(g.vel[:, 0], [-restitution, restitution], rtol=1e-12)  # both rebound by Rn
+    assert g.counters[Counter.ENERGY_GAINS] == gains
 
 
 def _general(features):
@@ -145,9 +138,8 @@ def test_a_compiled_step_does_each_operation_as_ieee_754_rounds_it(small_bed, ta
     assert "readcyclecounter" not in llvm  # the profile (engine.profile) is compiled out
 
 
-@pytest.mark.parametrize("tables, steps", [(TRANSPORT, 150), (NO_SHELTER, 150), (SALTATION_ONE, 500),
-                                           (SALTATION_SEVERAL, 500)],
-                         ids=["transport", "no shelter", "saltation, one grain", "saltation, six grains"])
+@pytest.mark.parametrize("tables, steps", [(NO_SHELTER, 150), (SALTATION_ONE, 500), (SALTATION_SEVERAL, 500)],
+                         ids=["no shelter", "saltation, one grain", "saltation, six grains"])
 def test_each_specialised_step_moves_the_grains_exactly_like_the_general_step(small_bed, tables, steps):
     special = _scene(small_bed, tables)
     general = _scene(small_bed, tables, features=_general(special.features))
@@ -161,14 +153,14 @@ def test_each_specialised_step_moves_the_grains_exactly_like_the_general_step(sm
     keep = np.arange(a.counters.size) != Counter.ENERGY_GAINS
     assert np.array_equal(a.counters[keep], b.counters[keep])
     assert counters_dict(a)["plane_collisions"] + counters_dict(a)["static_collisions"] > 0
-    if special.features.mobile_collisions is ON and special.kind == "saltation":
+    if tables is SALTATION_SEVERAL:
         assert counters_dict(a)["grain_collisions"] > 0  # the released grains meet
 
 
 def test_the_benchmark_compares_two_steps_from_one_state(small_bed):
     from bedsim.bench_transport import measure
 
-    r = measure("transport", 15.0, 0.02, 0.02, {"path": str(small_bed.path)}, 8.0, "energy_audit")
-    assert r["comparison"] == "energy_audit"
+    r = measure("transport", 15.0, 0.02, 0.02, {"path": str(small_bed.path)}, 0.0, "sheltering")
+    assert r["comparison"] == "sheltering"
     assert r["variant_ratio"] == pytest.approx(r["variant_wall_per_step_us"] / r["wall_per_step_us"], rel=1e-9)
-    assert r["variant_moving_grains"] == r["moving_grains"]  # the audit changes no grain's path
+    assert r["variant_moving_grains"] == r["moving_grains"]  # with no wakes to mark, sheltering changes no path

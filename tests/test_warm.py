@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from bedsim.engine.features import grain_switches
-from warm import SUITE_FEATURES, _stability_features, share
+import itertools
+
+from warm import SUITE_FEATURES, _cost, _group, _stability_features, _units, share
 
 pytestmark = pytest.mark.contract
 
@@ -18,6 +19,12 @@ def test_the_shares_cover_every_step_once(workers):
     assert len(units) == len(set(units)) and set(units) == expected
 
 
-def test_steps_that_share_a_drift_go_to_one_process():
-    first, second = ({grain_switches(u) for u in share(k, 2) if u != "settle"} for k in (0, 1))
-    assert first and second and not first & second
+def test_two_processes_finish_no_later_than_with_each_drift_compiled_once():
+    shares = [share(k, 2) for k in range(2)]
+    assert shares[0][0] == "settle" or shares[1][0] == "settle"  # settling first, then its drift's steps
+    groups = list(dict.fromkeys(_group(unit) for unit in _units()))
+    whole = min(max(_cost([u for u in _units() if (_group(u) in chosen) == side]) for side in (True, False))
+                for n in range(len(groups) + 1) for chosen in map(set, itertools.combinations(groups, n)))
+    longest = max(_cost(part) for part in shares)
+    assert longest <= whole
+    assert longest < _cost(_units()), "the second process takes no work"

@@ -7,13 +7,15 @@ tests need, most of them twice. Instead, before any test runs, each process comp
 its share of the steps into the shared numba cache and waits for the others; every
 test then loads its step from the cache.
 
-A share is a group of steps with the same grain-engine switches (they share one
-compiled drift, ``engine.features``); groups go to processes longest first. A step
-left out of the list is still compiled by the test that needs it, only later.
+Steps with the same grain-engine switches share one compiled drift (``engine.features``),
+so a process that compiles two of them pays for the drift once; the steps are shared
+out so that the longest share is as short as it can be. A step left out of the list
+is still compiled by the test that needs it, only later.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 from pathlib import Path
@@ -25,12 +27,10 @@ from bedsim.config.models import BedSpec, SettleConfig, SettlingSpec
 from bedsim.engine.features import grain_switches, make_features
 
 SUITE_FEATURES = (
-    make_features(energy_audit=False),  # transport runs: the default step
-    make_features(sheltering=False, energy_audit=False),  # shelter length 0
-    make_features(coupled_flow=False, impact_entrainment=False, mobile_collisions=False,
-                  energy_audit=False),  # saltation, one grain
-    make_features(coupled_flow=False, impact_entrainment=False, energy_audit=False),  # several grains
-    make_features(coupled_flow=False),  # the general step of the saltation scenes
+    make_features(),  # transport runs: the default step
+    make_features(sheltering=False),  # shelter length 0
+    make_features(coupled_flow=False, impact_entrainment=False),  # the saltation scenes
+    make_features(coupled_flow=False),  # the general step of the saltation scenes (test_features)
 )
 """The steps of the suite's scenes besides those of the stability cases (``_stability_features``)."""
 
@@ -52,44 +52,50 @@ _BOX = BedSpec(grain_count=100, length_x=0.03, length_y=0.03, settling=SettlingS
 
 
 def _stability_features():
-    """The steps ``bedsim check stability`` compiles: each case's, with the energy audit."""
+    """The steps ``bedsim check stability`` compiles: each case's."""
     from bedsim.numerical_checks.stability import CASES, _config
     from bedsim.run.scene import scene_features
 
-    return [scene_features(_config(case), energy_audit=True) for case in CASES]
+    return [scene_features(_config(case)) for case in CASES]
 
 
-def _groups() -> list[tuple[float, str, list]]:
-    """(estimated seconds, name, steps) per grain-switch group, settling in the group
-    of the general step (its drift is the general one); longest first."""
-    features = list(dict.fromkeys([*SUITE_FEATURES, *_stability_features()]))
-    settling = grain_switches(make_features())
-    groups: dict = {}
-    for f in features:
-        groups.setdefault(grain_switches(f), []).append(f)
-    groups.setdefault(settling, [])
-    out = []
-    for switches, steps in groups.items():
-        with_settling = switches == settling
-        cost = SETTLE_COST if with_settling else 0.0
-        for k in range(len(steps)):
-            cost += NEXT_STEP_COST if with_settling or k > 0 else FIRST_STEP_COST
-        out.append((cost, repr(switches), (["settle"] if with_settling else []) + steps))
-    return sorted(out, key=lambda item: (-item[0], item[1]))
+def _units() -> list:
+    """Every step the suite compiles: ``"settle"``, then each distinct Features."""
+    return ["settle", *dict.fromkeys([*SUITE_FEATURES, *_stability_features()])]
+
+
+def _group(unit):
+    """The grain switches of ``unit``'s drift (settling's is the general one)."""
+    return grain_switches(make_features() if unit == "settle" else unit)
+
+
+def _cost(units) -> float:
+    """Estimated seconds for one process to compile ``units``, settling first: each
+    group's first step pays for its drift, unless settling compiled that drift."""
+    cost = SETTLE_COST if "settle" in units else 0.0
+    compiled = {_group("settle")} if "settle" in units else set()
+    for unit in units:
+        if unit == "settle":
+            continue
+        cost += NEXT_STEP_COST if _group(unit) in compiled else FIRST_STEP_COST
+        compiled.add(_group(unit))
+    return cost
 
 
 def share(worker: int, workers: int) -> list:
-    """The steps (``"settle"`` or a Features) that process ``worker`` of ``workers`` compiles.
-    A process that pytest-xdist started to replace a crashed one (``worker`` >= ``workers``)
+    """The steps (``"settle"`` or a Features) that process ``worker`` of ``workers`` compiles:
+    of every way to share the steps out, the one whose longest share is shortest (a
+    group's steps may go to several processes, each compiling its drift). A process
+    that pytest-xdist started to replace a crashed one (``worker`` >= ``workers``)
     takes the share of the one it replaces, from the cache its work left."""
-    worker %= workers
-    loads = [0.0] * workers
-    shares: list[list] = [[] for _ in range(workers)]
-    for cost, _, units in _groups():
-        k = loads.index(min(loads))
-        loads[k] += cost
-        shares[k].extend(units)
-    return shares[worker]
+    units = _units()
+    best = None
+    for owners in itertools.product(range(workers), repeat=len(units)):
+        shares = [[unit for unit, owner in zip(units, owners) if owner == k] for k in range(workers)]
+        longest = max(_cost(part) for part in shares)
+        if best is None or longest < best[0]:
+            best = (longest, shares)
+    return best[1][worker % workers]
 
 
 def _lattice_bed(spec: BedSpec) -> BedArrays:

@@ -6,8 +6,8 @@ p.collision_model, or a plastic contact solved with the grains touching it); a m
 grain meets a static grain (``collide_static``) or the plane (``hit_obstacle``): it
 rebounds by eq. 2.3, comes to rest (``deposition.resting_contact``), or, with
 p.features.impact_entrainment, dislodges a surface grain (``strike_surface_grain``).
-With p.features.energy_audit a collision that gains kinetic energy is counted
-(``pair_energy``).
+A collision that gains kinetic energy is counted (``Counter.ENERGY_GAINS``, the
+energy audit; ``pair_energy``).
 """
 
 from __future__ import annotations
@@ -94,10 +94,9 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     g.momentum[M_BED_LOSS] += p.momentum_scale * (
         g.mass[i] * (g.vel[i, 0] - va[0]) - g.mass[j] * ub[0]
     )
-    if p.features.energy_audit is not None:
-        energy = g.mass[i] * (va[0] ** 2 + va[1] ** 2 + va[2] ** 2) + g.mass[j] * (ub[0] ** 2 + ub[1] ** 2 + ub[2] ** 2)
-        if energy > g.mass[i] * (g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2) * (1.0 + ENERGY_TOLERANCE):
-            g.counters[Counter.ENERGY_GAINS] += 1
+    energy = g.mass[i] * (va[0] ** 2 + va[1] ** 2 + va[2] ** 2) + g.mass[j] * (ub[0] ** 2 + ub[1] ** 2 + ub[2] ** 2)
+    if energy > g.mass[i] * (g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2) * (1.0 + ENERGY_TOLERANCE):
+        g.counters[Counter.ENERGY_GAINS] += 1
     g.vel[i, 0] = va[0]
     g.vel[i, 1] = va[1]
     g.vel[i, 2] = va[2]
@@ -139,11 +138,11 @@ def collide_moving(g, p, i, j, t):
         g.counters[Counter.PLASTIC_CONTACTS] += 1
         plastic_group(g, p, i, t)
     else:
-        before = pair_energy(g, i, j) if p.features.energy_audit is not None else 0.0
+        before = pair_energy(g, i, j)
         gained = collide_mobile_pair(
             g.vel[i], g.vel[j], g.mass[i], g.mass[j], n, p.restitution, p.collision_model, False,
         )
-        if p.features.energy_audit is not None and pair_energy(g, i, j) > before * (1.0 + ENERGY_TOLERANCE):
+        if pair_energy(g, i, j) > before * (1.0 + ENERGY_TOLERANCE):
             g.counters[Counter.ENERGY_GAINS] += 1
         g.momentum[M_PAIR_LOSS] -= p.momentum_scale * gained
     g.count[i] += 1

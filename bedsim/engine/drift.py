@@ -90,7 +90,7 @@ def drift(g, p, duration):
         g.events_in_step[i] += 1
         deposited = False
         if partner >= 0:
-            if p.features.mobile_collisions is not None and g.state[partner] == MOBILE:
+            if g.state[partner] == MOBILE:
                 collide_moving(g, p, i, partner, t)
                 if g.events_in_step[partner] > p.max_events:
                     halt(g, p, partner)

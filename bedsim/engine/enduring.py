@@ -191,22 +191,18 @@ def resolve_enduring_contacts(g, p):
     first = np.empty(capacity, dtype=np.int64)
     second = np.empty(capacity, dtype=np.int64)
     normal = np.empty((capacity, 3))
-    pairs = p.features.mobile_collisions is not None
-    if pairs:
-        for k in range(n_mob):
-            g.scratch_flags[g.mobile[k]] = True
+    for k in range(n_mob):
+        g.scratch_flags[g.mobile[k]] = True
     count = 0
     for k in range(n_mob):
         count = list_contacts_of(g, p, g.mobile[k], g.scratch_flags, first, second, normal, count)
-    if pairs:
-        for k in range(n_mob):
-            g.scratch_flags[g.mobile[k]] = False
+    for k in range(n_mob):
+        g.scratch_flags[g.mobile[k]] = False
     if count == 0:
         return 0
-    audit = p.features.energy_audit is not None
-    before = kinetic_energy(g, g.mobile, n_mob) if audit else 0.0
+    before = kinetic_energy(g, g.mobile, n_mob)
     solve_contacts(g, p, first, second, normal, count)
-    if audit and kinetic_energy(g, g.mobile, n_mob) > before * (1.0 + ENERGY_TOLERANCE):
+    if kinetic_energy(g, g.mobile, n_mob) > before * (1.0 + ENERGY_TOLERANCE):
         g.counters[Counter.ENERGY_GAINS] += 1
     return count
 
@@ -274,10 +270,9 @@ def solve_group(g, p, members, size):
     for k in range(size):
         for a in range(3):
             old[k, a] = g.vel[members[k], a]
-    audit = p.features.energy_audit is not None
-    before = kinetic_energy(g, members, size) if audit else 0.0
+    before = kinetic_energy(g, members, size)
     solve_contacts(g, p, first, second, normal, count)
-    if audit and kinetic_energy(g, members, size) > before * (1.0 + ENERGY_TOLERANCE):
+    if kinetic_energy(g, members, size) > before * (1.0 + ENERGY_TOLERANCE):
         g.counters[Counter.ENERGY_GAINS] += 1
     changed = 0
     for k in range(size):
@@ -292,13 +287,10 @@ def solve_group(g, p, members, size):
 
 @kernel
 def plastic_group(g, p, i, now):
-    """A plastic contact of grain ``i`` at ``now`` (s): with p.features.mobile_collisions,
-    the slow contacts of the moving grains touching it, directly or through one another,
+    """A plastic contact of grain ``i`` at ``now`` (s): the slow contacts of the moving grains touching it, directly or through one another,
     are solved together (``solve_group``) and the members whose velocity
     changed, other than i, look again for their next event. Returns the size of the
     group; a group of 1 (i alone) is left to the caller."""
-    if p.features.mobile_collisions is None:
-        return 1
     members = np.empty(MAX_GROUP, dtype=np.int64)
     size = gather_group(g, p, i, now, members, g.scratch_flags, np.inf)
     if size == 1:

@@ -16,7 +16,7 @@ on disk like any other signature and a fresh process finds it again.
 
 Where the switches travel. A kernel is specialised on every switch its arguments can
 see, so each part of the engine sees only its own: the grain engine's switches
-(``GrainSwitches``: impact entrainment, mobile collisions, energy audit) travel as
+(``GrainSwitches``: impact entrainment) travel as
 ``Physics.features`` (``p.features``), the flow's (``FlowSwitches``: coupled flow,
 sheltering) as ``SurfaceFlow.features`` (``f.features``). The drift and the collisions take no
 ``SurfaceFlow``, so scenes that differ only in the flow's switches (shelter length 0, say)
@@ -34,11 +34,14 @@ The switches (True: the process is in the step):
   stays at its starting value and no drag sum, height sort or layer update is done.
 - ``impact_entrainment``: a static grain struck hard enough is dislodged
   (docs/model.md: entrainment and deposition). Off: every blow on a static grain follows eq. 2.3 (a frozen bed).
-- ``mobile_collisions``: moving grains collide with one another (eq. 2.2). Off: they
-  do not see one another (only where no two grains can move at once).
 - ``sheltering``: wakes and exposure (eq. 2.5). Off: every exposure stays 1.
-- ``energy_audit``: count collisions that gain kinetic energy (counter
-  ``energy_gains``), a diagnostic that ``bedsim check stability`` reads.
+
+Not switches, because leaving them out saves compiling, not running (docs/performance.md:
+compiling): collisions between moving grains, which a scene of one moving grain never
+reaches, and the energy audit, which counts collisions and contact solves that gain
+kinetic energy (counter ``energy_gains``, read by ``bedsim check stability``) in every
+run, at no cost that a timing resolves. Each switch doubles the steps a set of scenes
+compiles; these two made the suite compile nine steps instead of five.
 
 One more grain switch is not a process and not in ``Features``: ``profile``
 (``GrainSwitches.profile``), off in every scene. ``make bench`` turns it on, as the
@@ -54,9 +57,9 @@ ON = True
 OFF = None
 """A switch that is off (numba type ``none``)."""
 
-FEATURE_NAMES = ("coupled_flow", "impact_entrainment", "mobile_collisions", "sheltering", "energy_audit")
+FEATURE_NAMES = ("coupled_flow", "impact_entrainment", "sheltering")
 
-GRAIN_SWITCH_NAMES = ("impact_entrainment", "mobile_collisions", "energy_audit")
+GRAIN_SWITCH_NAMES = ("impact_entrainment",)
 FLOW_SWITCH_NAMES = ("coupled_flow", "sheltering")
 
 Features = namedtuple("Features", FEATURE_NAMES)
@@ -64,10 +67,9 @@ GrainSwitches = namedtuple("GrainSwitches", (*GRAIN_SWITCH_NAMES, "profile"))
 FlowSwitches = namedtuple("FlowSwitches", FLOW_SWITCH_NAMES)
 
 
-def make_features(*, coupled_flow=True, impact_entrainment=True, mobile_collisions=True,
-                  sheltering=True, energy_audit=True) -> Features:
+def make_features(*, coupled_flow=True, impact_entrainment=True, sheltering=True) -> Features:
     """A ``Features`` from plain booleans (each True: the process is compiled in)."""
-    flags = (coupled_flow, impact_entrainment, mobile_collisions, sheltering, energy_audit)
+    flags = (coupled_flow, impact_entrainment, sheltering)
     return Features(*(ON if flag else OFF for flag in flags))
 
 

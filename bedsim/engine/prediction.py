@@ -7,8 +7,7 @@ grain, the plane z = 0 or leaving its cell, is found exactly (a quadratic in tim
 (``event_queue``) by ``schedule``. A grain that changes between static and moving
 makes the moving grains around it look again (``repredict_around``); a grain reaching
 a wall of its cell moves into the next cell (``cross_cell``); ``note_events`` counts a
-grain's events of the step. Other moving grains are partners only with
-p.features.mobile_collisions (``engine.features``).
+grain's events of the step.
 """
 
 from __future__ import annotations
@@ -25,10 +24,7 @@ from bedsim.engine.state import EVENT_CELL, EVENT_NONE, EVENT_PLANE, MOBILE
 
 @kernel
 def predict(g, p, i, now):
-    """Find grain ``i``'s next event after ``now`` (s) and store it in ev_*; i is at ``now``.
-
-    Other moving grains are partners only with p.features.mobile_collisions.
-    """
+    """Find grain ``i``'s next event after ``now`` (s) and store it in ev_*; i is at ``now``."""
     geo = g.geometry
     lx, ly = geo[3], geo[4]
     xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
@@ -42,7 +38,7 @@ def predict(g, p, i, now):
     for q in range(m):
         j = g.head[nb[q]]
         while j >= 0:
-            if j != i and (p.features.mobile_collisions is not None or g.state[j] != MOBILE):
+            if j != i:
                 if g.state[j] == MOBILE:
                     h = now - g.t_local[j]
                     xj = g.pos[j, 0] + g.vel[j, 0] * h

@@ -22,8 +22,8 @@ anything per step; buried grains are obstacles in the cell grid and nothing else
 What a scene does not use is compiled out (``engine.features``; the flow's switches
 are carried in ``f.features``): without ``sheltering`` no wake is marked and no
 exposure computed; without ``coupled_flow`` U_s stays fixed and neither the drag sum
-nor h_s is formed. ``drift`` leaves out impact entrainment, mobile-mobile collisions
-and the energy audit in the same way (the grain engine's switches, ``p.features``).
+nor h_s is formed. ``drift`` leaves out impact entrainment in the same way (the grain
+engine's switch, ``p.features``).
 """
 
 from __future__ import annotations

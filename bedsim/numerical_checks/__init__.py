@@ -3,6 +3,6 @@ relations).
 
 Modules: ``convergence`` (``bedsim converge``: the error of single-grain and transport
 figures against the time step and the run length, and their observed orders) and
-``stability`` (``bedsim check stability``: the stiff and extreme scenes, each run with
-the energy audit compiled in).
+``stability`` (``bedsim check stability``: the stiff and extreme scenes, each checked
+by the energy audit, the overlaps and the budgets).
 """

@@ -9,8 +9,8 @@ its scene, and checks at every output interval and at the end that:
   the plane is how tunnelling would show);
 - no grain is lost: every grain is in play, inside the periodic box, static or listed
   as moving, and the counts add up;
-- no collision gained kinetic energy (the engine counts any that does: the check
-  compiles the energy audit into each case's step, ``engine.features``);
+- no collision gained kinetic energy (the engine's energy audit counts any that does,
+  counter ``energy_gains``);
 - U_s stays finite, non-negative and below RUNAWAY_FACTOR times the larger of u* and
   the bed's own static balance velocity (no runaway). The scale is the bed's: where
   long wakes shelter nearly every static grain, the few exposed ones carry tau_0 only
@@ -193,7 +193,7 @@ def run_case(case: StabilityCase) -> CaseResult:
     from bedsim.config.models import SettleConfig
     from bedsim.engine.state import Counter, counters_dict
     from bedsim.run.diagnostics import Tallies, collision_count, entrainment_count, momentum_budget
-    from bedsim.run.scene import build_scene, scene_features
+    from bedsim.run.scene import build_scene
     from bedsim.run.simulation import Simulation
 
     started = time.perf_counter()
@@ -203,7 +203,7 @@ def run_case(case: StabilityCase) -> CaseResult:
     key = normalised_toml(settle)
     if key not in _BEDS:
         _BEDS[key] = settle_bed(SettleConfig.model_validate(settle.model_dump()))[0]
-    scene = build_scene(config, _BEDS[key], settle.bed, features=scene_features(config, energy_audit=True))
+    scene = build_scene(config, _BEDS[key], settle.bed)
     g, p = scene.grains, scene.physics
     failures: list[str] = []
     steps_per_interval = round(config.run.output_interval / p.time_step)

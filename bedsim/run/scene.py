@@ -10,9 +10,7 @@ grains the scene releases above the bed move (no fluid feedback, no bed entrainm
 ``scene_features`` chooses what the compiled step contains (``engine.features``), so a
 scene pays nothing for a process it cannot use: the saltation scene has no coupled
 flow and no entrainment by impact (its bed is frozen; a released grain that comes to
-rest is still entrained again by drag), and collisions between moving grains only
-when it releases more than one grain; shelter length 0 leaves out the sheltering code;
-the energy audit is in only when asked for.
+rest is still entrained again by drag); shelter length 0 leaves out the sheltering code.
 """
 
 from __future__ import annotations
@@ -91,16 +89,13 @@ class Scene:
         run_transport_steps_tracking(self.grains, self.physics, self.flow, first_step, n_steps, every, self.tracked, out)
 
 
-def scene_features(config, *, energy_audit: bool = False) -> Features:
-    """What the step of ``config`` (a RunConfig) needs; energy_audit: count collisions
-    that gain kinetic energy (a diagnostic, off unless asked for)."""
+def scene_features(config) -> Features:
+    """What the step of ``config`` (a RunConfig) needs."""
     saltation = config.scene.kind == "saltation"
     return make_features(
         coupled_flow=not saltation,
-        impact_entrainment=not saltation and math.isfinite(config.collisions.impact_threshold),
-        mobile_collisions=not saltation or len(config.scene.grain_diameters) > 1,
+        impact_entrainment=not saltation,
         sheltering=config.shelter.length > 0.0,
-        energy_audit=energy_audit,
     )
 
 
