@@ -17,7 +17,7 @@ from bedsim.engine.drag import (
     terminal_velocity,
 )
 from bedsim.engine.layer import streamwise_drag
-from bedsim.engine.state import M_SUPPLY
+from bedsim.engine.state import Momentum
 from bedsim.engine.step import kick_all
 from tests.engine_helpers import WATER, physics, scene
 
@@ -148,7 +148,7 @@ def test_each_reading_of_the_exposure_drives_a_grain_towards_its_own_fluid_veloc
     k = 18.0 * NU / (d * d * (S + CM))
     fluid, scale = (u_s, exposure) if scales_drag else (exposure * u_s, 1.0)
     assert g.vel[0, 0] == pytest.approx(fluid * (1 - math.exp(-scale * k * h)), rel=1e-12)
-    assert g.momentum[M_SUPPLY] == pytest.approx(p.momentum_scale * g.mass[0] * g.vel[0, 0], rel=1e-14)
+    assert g.momentum[Momentum.SUPPLY] == pytest.approx(p.momentum_scale * g.mass[0] * g.vel[0, 0], rel=1e-14)
 
 
 @pytest.mark.parametrize("scales_drag", [False, True])
@@ -165,7 +165,7 @@ def test_the_fluid_loses_the_drag_the_kick_gives_under_either_reading(scales_dra
                                scales_drag)
     h = 1e-7
     kick_all(g, p, h)
-    assert g.momentum[M_SUPPLY] / h == pytest.approx(force, rel=1e-5)
+    assert g.momentum[Momentum.SUPPLY] / h == pytest.approx(force, rel=1e-5)
     # the two readings differ: drag ~ E (U_s - u) |U_s - u| against (E U_s - u) |E U_s - u|
     other, _ = streamwise_drag(d, exposure, *g.vel[0], u_s, WATER["fluid_density"], NU, DRAG_CLIFT_GAUVIN,
                                not scales_drag)

@@ -29,8 +29,7 @@ from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import repredict_around, schedule
 from bedsim.engine.state import (
     Counter,
-    M_BED_LOSS,
-    M_PAIR_LOSS,
+    Momentum,
     STATIC,
 )
 
@@ -57,7 +56,7 @@ def hit_obstacle(g, p, i, nx, ny, nz, now):
         n[2] = nz
         before = g.vel[i, 0]
         collide_with_static(g.vel[i], n, p.restitution)
-        g.momentum[M_BED_LOSS] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
+        g.momentum[Momentum.LOSS_BED] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
         return False
     return resting_contact(g, p, i, now)
 
@@ -91,7 +90,7 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     if not impact_on_static(va, g.mass[i], g.mass[j], n, p.restitution, p.collision_model,
                             normals, m, p.impact_threshold, ub):
         return False
-    g.momentum[M_BED_LOSS] += p.momentum_scale * (
+    g.momentum[Momentum.LOSS_BED] += p.momentum_scale * (
         g.mass[i] * (g.vel[i, 0] - va[0]) - g.mass[j] * ub[0]
     )
     if p.features.energy_audit is not None:
@@ -119,7 +118,7 @@ def collide_moving(g, p, i, j, t):
     Approached slower than p.plastic_speed the contact is plastic and the touching
     grains around it are solved together (``enduring.plastic_group``); faster, the pair
     collides by p.collision_model (``contacts.collide_mobile_pair``), the momentum it
-    loses booked in M_PAIR_LOSS. Both grains' counts and j's events of the step go up;
+    loses booked in Momentum.LOSS_PAIRS. Both grains' counts and j's events of the step go up;
     the caller applies the event cap to j and predicts its next event.
     """
     drift_to(g, j, t)
@@ -145,7 +144,7 @@ def collide_moving(g, p, i, j, t):
         )
         if p.features.energy_audit is not None and pair_energy(g, i, j) > before * (1.0 + ENERGY_TOLERANCE):
             g.counters[Counter.ENERGY_GAINS] += 1
-        g.momentum[M_PAIR_LOSS] -= p.momentum_scale * gained
+        g.momentum[Momentum.LOSS_PAIRS] -= p.momentum_scale * gained
     g.count[i] += 1
     g.count[j] += 1
     g.events_in_step[j] += 1

@@ -24,8 +24,7 @@ from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import note_events, repredict_around
 from bedsim.engine.state import (
     Counter,
-    M_BED_LOSS,
-    M_DEPOSITION_LOSS,
+    Momentum,
     MOBILE,
     NO_SUPPORT,
     PLANE,
@@ -116,7 +115,7 @@ def deposit(g, p, i, owners, chosen):
     it does not bury that neighbour. The streamwise momentum the grain still had is
     booked as a deposition loss.
     """
-    g.momentum[M_DEPOSITION_LOSS] += p.momentum_scale * g.mass[i] * g.vel[i, 0]
+    g.momentum[Momentum.LOSS_DEPOSITION] += p.momentum_scale * g.mass[i] * g.vel[i, 0]
     note_changed(g, i)
     g.state[i] = STATIC
     g.vel[i, 0] = 0.0
@@ -193,7 +192,7 @@ def resting_contact(g, p, i, now):
         # alone: the exact projection onto its contacts with the bed
         before = g.vel[i, 0]
         project_to_contacts(g.vel[i], normals, m)
-        g.momentum[M_BED_LOSS] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
+        g.momentum[Momentum.LOSS_BED] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
     speed = math.sqrt(g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2)
     if speed <= p.plastic_speed and m > 0:
         force = np.empty(3)

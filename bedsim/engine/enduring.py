@@ -44,7 +44,7 @@ from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import schedule
 from bedsim.engine.state import (
     Counter,
-    M_BED_LOSS,
+    Momentum,
     MOBILE,
     PLANE,
     STATIC,
@@ -131,7 +131,7 @@ def solve_contacts(g, p, first, second, normal, count):
     """Projected Gauss-Seidel over the contact list (see the module docstring).
 
     Updates the moving grains' velocities in place, books the streamwise momentum the
-    static grains and the plane take in g.momentum[M_BED_LOSS], and counts the
+    static grains and the plane take in g.momentum[Momentum.LOSS_BED], and counts the
     contacts and sweeps. Returns the number of sweeps.
     """
     impulse = np.zeros(count)
@@ -174,7 +174,7 @@ def solve_contacts(g, p, first, second, normal, count):
                 largest = change
         if largest <= tolerance:
             break
-    g.momentum[M_BED_LOSS] += p.momentum_scale * loss
+    g.momentum[Momentum.LOSS_BED] += p.momentum_scale * loss
     g.counters[Counter.ENDURING_CONTACTS] += count
     g.counters[Counter.CONTACT_SWEEPS] += sweeps
     return sweeps

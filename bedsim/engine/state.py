@@ -1,7 +1,9 @@
 """The engine's state: one structure of flat arrays, and the physical parameters.
 
 Both are named tuples, which numba passes to compiled code as they are; the arrays
-inside are mutated in place. Units are SI throughout.
+inside are mutated in place. The arrays are declared once, in ``GRAIN_FIELDS``
+(``engine.fields``), and the slots of the counters and momentum accumulators in the
+``Counter`` and ``Momentum`` enums. Units are SI throughout.
 """
 
 from __future__ import annotations
@@ -9,15 +11,15 @@ from __future__ import annotations
 import math
 
 from collections import namedtuple
-from enum import IntEnum
 
 import numpy as np
 
 # the state and support codes, re-exported here for the kernels
-from bedsim.codes import MOBILE, NO_SUPPORT, PLANE, STATIC  # noqa: F401
+from bedsim.codes import MAX_SUPPORTS, MOBILE, NO_SUPPORT, PLANE, STATIC  # noqa: F401
 from bedsim.codes import STANDARD_GRAVITY, carried_counts
 from bedsim.engine.cells import fill_grid, make_grid
 from bedsim.engine.features import EVERYTHING, grain_switches
+from bedsim.engine.fields import CELL, GRAIN, Field, Slot, build_state
 
 # ev_partner codes other than a grain index
 EVENT_NONE = -1
@@ -25,43 +27,53 @@ EVENT_PLANE = -2
 EVENT_CELL = -3
 
 
-class Counter(IntEnum):
+class Counter(Slot):
     """The counters (int64) the engine adds to in ``Grains.counters``, one index each; the
     lower-case member names are their names everywhere else (``COUNTER_NAMES``: run.nc,
     summary.json, the benchmarks)."""
 
-    GRAIN_COLLISIONS = 0  # collisions between two moving grains
-    STATIC_COLLISIONS = 1  # collisions of a moving grain with a static one
-    PLANE_COLLISIONS = 2  # collisions with the plane z = 0
-    PLASTIC_CONTACTS = 3  # contacts approached slower than the plastic speed, in the drift
-    DEPOSITIONS = 4  # grains that came to rest
-    CELL_CROSSINGS = 5  # moves of a grain into the next cell
-    EVENT_CAP_HITS = 6  # grains halted by the per-step event cap
-    STALE_EVENTS = 7  # predicted events dropped because the partner had changed
-    STEPS = 8  # steps taken
-    ENTRAINMENTS_DRAG = 9  # static grains entrained by the flow's drag
-    ENTRAINMENTS_IMPACT = 10  # static grains dislodged by an impact
-    JAMMED_DEPOSITS = 11  # grains of jammed groups brought to rest where they were
-    ENERGY_GAINS = 12  # collisions or solves that gained kinetic energy (the energy audit)
-    ENDURING_CONTACTS = 13  # slow contacts solved together before the drifts
-    CONTACT_SWEEPS = 14  # projected Gauss-Seidel sweeps of those solves
+    GRAIN_COLLISIONS = 0, "1", "collisions between two moving grains"
+    STATIC_COLLISIONS = 1, "1", "collisions of a moving grain with a static one"
+    PLANE_COLLISIONS = 2, "1", "collisions with the plane z = 0"
+    PLASTIC_CONTACTS = 3, "1", "contacts approached slower than the plastic speed, in the drift"
+    DEPOSITIONS = 4, "1", "grains that came to rest"
+    CELL_CROSSINGS = 5, "1", "moves of a grain into the next cell"
+    EVENT_CAP_HITS = 6, "1", "grains halted by the per-step event cap"
+    STALE_EVENTS = 7, "1", "predicted events dropped because the partner had changed"
+    STEPS = 8, "1", "steps taken"
+    ENTRAINMENTS_DRAG = 9, "1", "static grains entrained by the flow's drag"
+    ENTRAINMENTS_IMPACT = 10, "1", "static grains dislodged by an impact"
+    JAMMED_DEPOSITS = 11, "1", "grains of jammed groups brought to rest where they were"
+    ENERGY_GAINS = 12, "1", "collisions or solves that gained kinetic energy (the energy audit)"
+    ENDURING_CONTACTS = 13, "1", "slow contacts solved together before the drifts"
+    CONTACT_SWEEPS = 14, "1", "projected Gauss-Seidel sweeps of those solves"
 
 
 N_COUNTERS = len(Counter)
 COUNTER_NAMES = tuple(member.name.lower() for member in Counter)
 """The counters' names, in index order."""
 
-# streamwise momentum accumulators (kg m/s), g.momentum[...]: what the moving grains
-# gain from drag in the half-kicks, and where they lose it. Momentum counts the added
-# mass: M = m (s + Cm) / s.
-M_SUPPLY = 0  # gained from the fluid's drag
-M_BED_LOSS = 1  # given to the static bed and the plane: rebounds, resting contacts, contact solves, impacts
-M_PAIR_LOSS = 2  # lost in mobile-mobile collisions (eq. 2.2 as printed; zero at round-off under newton)
-M_DEPOSITION_LOSS = 3  # carried away by grains that come to rest
-M_HALT_LOSS = 4  # removed by the event cap's halts
-N_MOMENTUM = 5
-LOSS_PARTS = (M_BED_LOSS, M_PAIR_LOSS, M_DEPOSITION_LOSS, M_HALT_LOSS)
+
+class Momentum(Slot):
+    """The streamwise momentum accumulators in ``Grains.momentum``, one index each: what
+    the moving grains gain from drag in the half-kicks, and where they lose it (every
+    member but SUPPLY is a part of the loss; run.nc's ``tau_<name>``). Momentum counts
+    the added mass: M = m (s + Cm) / s."""
+
+    SUPPLY = 0, "kg m s-1", "gained from the fluid's drag"
+    LOSS_BED = 1, "kg m s-1", ("given to the static bed and the plane: rebounds, resting contacts, "
+                               "contact solves, impacts")
+    LOSS_PAIRS = 2, "kg m s-1", ("lost in mobile-mobile collisions (eq. 2.2 as printed; zero at "
+                                 "round-off under newton)")
+    LOSS_DEPOSITION = 3, "kg m s-1", "carried away by grains that come to rest"
+    LOSS_HALTS = 4, "kg m s-1", "removed by the event cap's halts"
+
+
+N_MOMENTUM = len(Momentum)
+LOSS_PARTS = tuple(member for member in Momentum if member is not Momentum.SUPPLY)
 """The accumulators that together make the moving grains' momentum loss."""
+M_HALT_LOSS = Momentum.LOSS_HALTS
+"""Momentum.LOSS_HALTS under the name ``drift`` still imports."""
 
 N_EVENT_BINS = 12
 """Bins of g.event_histogram: a grain-step of n events counts in bin n.bit_length()
@@ -77,49 +89,57 @@ REST_TIME = 2.0e-3
 """Time of free fall that sets the default rest speed, 3 g' REST_TIME (s): the default
 step, so that the rest speed of a run at 2 ms is what its step alone gives."""
 
-Grains = namedtuple(
-    "Grains",
-    [
-        "pos",  # float64 (n, 3) centre position at the grain's local time (m)
-        "vel",  # float64 (n, 3) velocity (m/s)
-        "t_local",  # float64 (n,) time within the step at which pos holds (s)
-        "diameter",  # float64 (n,) (m)
-        "mass",  # float64 (n,) (kg)
-        "state",  # int8 (n,) STATIC or MOBILE; grains not yet released are STATIC and not in the grid
-        "in_play",  # bool (n,) released into the domain
-        "supports",  # int32 (n, 3) grains (or PLANE) a static grain rests on
-        "n_carried",  # int32 (n,) grains resting on this one
-        "count",  # int64 (n,) changes of trajectory or state, for event validation
-        "ev_time",  # float64 (n,) time of the next event (s)
-        "ev_partner",  # int64 (n,) partner grain, or EVENT_* code
-        "ev_partner_count",  # int64 (n,) partner's count when the event was predicted
-        "ev_axis",  # int64 (n,) for a cell crossing: 2*axis + (1 if upward)
-        "events_in_step",  # int64 (n,) events handled for the grain this step
-        "events_peak",  # int64 (n,) most events handled for it in one earlier step of this rule window
-        "heap",  # int64 (n,) event queue
-        "heap_where",  # int64 (n,)
-        "heap_size",  # int64 (1,)
-        "mobile",  # int64 (n,) indices of moving grains, first n_mobile[0] used
-        "n_mobile",  # int64 (1,)
-        "head",  # int64 (cells,) cell grid
-        "nxt",
-        "prv",
-        "cell",
-        "geometry",  # float64 (5,) hx, hy, hz, Lx, Ly (m)
-        "dims",  # int64 (3,) ncx, ncy, ncz
-        "exposure",  # float64 (n,) flow exposure E in [0, 1] (1)
-        "layer_velocity",  # float64 (1,) U_s (m/s)
-        "counters",  # int64 (N_COUNTERS,)
-        "scratch_flags",  # bool (n,) all False between uses
-        "momentum",  # float64 (N_MOMENTUM,) streamwise momentum accumulators (kg m/s)
-        "changed",  # int64 (n,) grains that deposited or were entrained since the last look
-        "n_changed",  # int64 (1,)
-        "changed_flags",  # bool (n,) True for the grains listed in ``changed``
-        "stuck",  # int64 (n,) consecutive rule windows in which the grain was halted or all but still
-        "drift_start",  # float64 (n, 3) position at the start of the rule window (m)
-        "event_histogram",  # int64 (N_EVENT_BINS,) moving grain-steps by events in the step (EVENT_BINS)
-    ],
+_F8, _I8, _I4, _I1, _B = np.float64, np.int64, np.int32, np.int8, np.bool_
+
+GRAIN_FIELDS = (
+    Field("pos", _F8, (GRAIN, 3), "m", "centre position at the grain's local time"),
+    Field("vel", _F8, (GRAIN, 3), "m s-1", "velocity", 0.0),
+    Field("t_local", _F8, (GRAIN,), "s", "time within the step at which pos holds", 0.0),
+    Field("diameter", _F8, (GRAIN,), "m", "diameter"),
+    Field("mass", _F8, (GRAIN,), "kg", "mass"),
+    Field("state", _I1, (GRAIN,), "1", "STATIC or MOBILE; grains not yet released are STATIC and not in the grid"),
+    Field("in_play", _B, (GRAIN,), "1", "released into the domain"),
+    Field("supports", _I4, (GRAIN, MAX_SUPPORTS), "1", "grains (or PLANE) a static grain rests on; NO_SUPPORT"),
+    Field("n_carried", _I4, (GRAIN,), "1", "grains resting on this one"),
+    Field("count", _I8, (GRAIN,), "1", "changes of trajectory or state, for event validation", 0),
+    Field("ev_time", _F8, (GRAIN,), "s", "time of the next event", np.inf),
+    Field("ev_partner", _I8, (GRAIN,), "1", "partner grain of the next event, or an EVENT_* code", EVENT_NONE),
+    Field("ev_partner_count", _I8, (GRAIN,), "1", "partner's count when the event was predicted", 0),
+    Field("ev_axis", _I8, (GRAIN,), "1", "for a cell crossing: 2 axis + (1 if upward)", 0),
+    Field("events_in_step", _I8, (GRAIN,), "1", "events handled for the grain this step", 0),
+    Field("events_peak", _I8, (GRAIN,), "1", "most events handled for it in one earlier step of this rule window", 0),
+    Field("heap", _I8, (GRAIN,), "1", "event queue: grains in heap order", 0),
+    Field("heap_where", _I8, (GRAIN,), "1", "each grain's position in the heap, -1 when not queued", -1),
+    Field("heap_size", _I8, (1,), "1", "grains queued", 0),
+    Field("mobile", _I8, (GRAIN,), "1", "indices of moving grains, first n_mobile[0] used"),
+    Field("n_mobile", _I8, (1,), "1", "moving grains"),
+    Field("head", _I8, (CELL,), "1", "cell grid: first grain of each cell, -1 when empty"),
+    Field("nxt", _I8, (GRAIN,), "1", "cell grid: next grain in the grain's cell, -1 at the end"),
+    Field("prv", _I8, (GRAIN,), "1", "cell grid: previous grain in the grain's cell, -1 at the start"),
+    Field("cell", _I8, (GRAIN,), "1", "cell grid: the grain's cell, -1 when not in the grid"),
+    Field("geometry", _F8, (5,), "m", "cell edges hx, hy, hz and domain lengths Lx, Ly"),
+    Field("dims", _I8, (3,), "1", "cells along x, y and z: ncx, ncy, ncz"),
+    Field("exposure", _F8, (GRAIN,), "1", "flow exposure E in [0, 1]", 1.0),
+    Field("layer_velocity", _F8, (1,), "m s-1", "saltation-layer fluid velocity U_s", 0.0),
+    Field("counters", _I8, (N_COUNTERS,), "1", "event counters, by Counter", 0),
+    Field("scratch_flags", _B, (GRAIN,), "1", "scratch marks, all False between uses", False,
+          checkpointed=False),
+    Field("momentum", _F8, (N_MOMENTUM,), "kg m s-1", "streamwise momentum accumulators, by Momentum", 0.0),
+    Field("changed", _I8, (GRAIN,), "1", "grains that deposited or were entrained since the last look", 0),
+    Field("n_changed", _I8, (1,), "1", "grains listed in changed", 0),
+    Field("changed_flags", _B, (GRAIN,), "1", "True for the grains listed in changed", False),
+    Field("stuck", _I8, (GRAIN,), "1",
+          "consecutive rule windows in which the grain was halted or all but still", 0),
+    Field("drift_start", _F8, (GRAIN, 3), "m", "position at the start of the rule window", 0.0),
+    Field("event_histogram", _I8, (N_EVENT_BINS,), "1",
+          "moving grain-steps by events in the step (event_bin_labels)", 0),
 )
+"""The grain engine's state, one declaration per array (``engine.fields``): the
+``Grains`` fields in order, their dtypes, shapes, units and meanings, what a fresh
+state holds (``make_grains`` computes the rest) and what a checkpoint keeps."""
+
+Grains = namedtuple("Grains", [field.name for field in GRAIN_FIELDS])
+"""The grain engine's state: the arrays of ``GRAIN_FIELDS``, mutated in place."""
 
 Physics = namedtuple(
     "Physics",
@@ -275,16 +295,16 @@ def make_grains(pos, diameter, grain_density, length_x, length_y, *, state=None,
     state: int8 (n,) (default all STATIC); in_play: bool (n,) grains present in the domain
     (default all); supports: int32 (n, 3) (default none). The cell edge is the largest
     diameter; ``height`` (m) sizes the z layers (default the highest grain + 2 cells).
+    Every other array starts as ``GRAIN_FIELDS`` declares it.
     """
-    pos = np.ascontiguousarray(pos, dtype=np.float64).copy()
-    diameter = np.ascontiguousarray(diameter, dtype=np.float64).copy()
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    diameter = np.ascontiguousarray(diameter, dtype=np.float64)
     n = diameter.shape[0]
-    if state is None:
-        state = np.zeros(n, dtype=np.int8)
-    if in_play is None:
-        in_play = np.ones(n, dtype=bool)
+    state = np.zeros(n, dtype=np.int8) if state is None else np.asarray(state, dtype=np.int8)
+    in_play = np.ones(n, dtype=bool) if in_play is None else np.ascontiguousarray(in_play, dtype=bool)
     if supports is None:
-        supports = np.full((n, 3), NO_SUPPORT, dtype=np.int32)
+        supports = np.full((n, MAX_SUPPORTS), NO_SUPPORT, dtype=np.int32)
+    supports = np.asarray(supports, dtype=np.int32)
     cell_size = float(diameter.max())
     if height is None:
         height = float(pos[:, 2].max()) + 2 * cell_size if n else cell_size
@@ -293,52 +313,13 @@ def make_grains(pos, diameter, grain_density, length_x, length_y, *, state=None,
     # the C library's pow, as numba's kernels use: numpy's array power dispatches on the
     # CPU (SVML on AVX-512) and would give other masses, and so other runs, elsewhere
     mass = grain_density * np.pi / 6.0 * np.array([math.pow(d, 3) for d in diameter])
-    supports = np.asarray(supports, dtype=np.int32)
-    n_carried = carried_counts(supports, pos[:, 2]).astype(np.int32)
-    state = np.asarray(state, dtype=np.int8).copy()
     mobile = np.flatnonzero((state == MOBILE) & in_play).astype(np.int64)
     mobile_buf = np.zeros(n, dtype=np.int64)
     mobile_buf[: mobile.size] = mobile
-    return Grains(
-        pos,
-        np.zeros((n, 3)),
-        np.zeros(n),
-        diameter,
-        mass,
-        state,
-        np.asarray(in_play, dtype=bool).copy(),
-        np.asarray(supports, dtype=np.int32).copy(),
-        n_carried,
-        np.zeros(n, dtype=np.int64),
-        np.full(n, np.inf),
-        np.full(n, EVENT_NONE, dtype=np.int64),
-        np.zeros(n, dtype=np.int64),
-        np.zeros(n, dtype=np.int64),
-        np.zeros(n, dtype=np.int64),
-        np.zeros(n, dtype=np.int64),
-        np.zeros(n, dtype=np.int64),
-        np.full(n, -1, dtype=np.int64),
-        np.zeros(1, dtype=np.int64),
-        mobile_buf,
-        np.array([mobile.size], dtype=np.int64),
-        head,
-        nxt,
-        prv,
-        cell,
-        geometry,
-        dims,
-        np.ones(n),
-        np.zeros(1),
-        np.zeros(N_COUNTERS, dtype=np.int64),
-        np.zeros(n, dtype=bool),
-        np.zeros(N_MOMENTUM),
-        np.zeros(n, dtype=np.int64),
-        np.zeros(1, dtype=np.int64),
-        np.zeros(n, dtype=bool),
-        np.zeros(n, dtype=np.int64),
-        np.zeros((n, 3)),
-        np.zeros(N_EVENT_BINS, dtype=np.int64),
-    )
+    return build_state(Grains, GRAIN_FIELDS, {GRAIN: n, CELL: head.size}, dict(
+        pos=pos, diameter=diameter, mass=mass, state=state, in_play=in_play, supports=supports,
+        n_carried=carried_counts(supports, pos[:, 2]), mobile=mobile_buf, n_mobile=[mobile.size],
+        head=head, nxt=nxt, prv=prv, cell=cell, geometry=geometry, dims=dims))
 
 
 def event_bin_labels() -> list[str]:

@@ -20,7 +20,7 @@ from bedsim.engine.enduring import resolve_enduring_contacts
 from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.jit import kernel
-from bedsim.engine.state import Counter, M_SUPPLY, MOBILE
+from bedsim.engine.state import Counter, MOBILE, Momentum
 
 
 @kernel
@@ -30,7 +30,7 @@ def kick_all(g, p, h):
     The exposure E enters as p.exposure_scales_drag reads it (``drag.exposed_flow``):
     the fluid velocity E U_s (default), or the velocity U_s with the drag scaled by E,
     integrated as the unscaled drag with inertia (s + Cm) / E (``drag.drag_inertia``).
-    The streamwise momentum the drag gives the grains is added to g.momentum[M_SUPPLY]
+    The streamwise momentum the drag gives the grains is added to g.momentum[Momentum.SUPPLY]
     (weight has no streamwise part, so the whole change of u_x is drag).
     """
     uf = np.zeros(3)
@@ -43,7 +43,7 @@ def kick_all(g, p, h):
         kick_velocity(g.vel[i], uf, h, g.diameter[i], p.viscosity, p.buoyancy, drag_inertia(p.inertia, scale),
                       p.drag_law)
         supply += g.mass[i] * (g.vel[i, 0] - before)
-    g.momentum[M_SUPPLY] += p.momentum_scale * supply
+    g.momentum[Momentum.SUPPLY] += p.momentum_scale * supply
 
 
 @kernel

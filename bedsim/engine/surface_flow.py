@@ -2,7 +2,9 @@
 the run's tallies.
 
 ``SurfaceFlow`` is a named tuple of scalars and arrays that the transport step
-(``bedsim.engine.transport``) mutates in place beside ``Grains``. Units are SI.
+(``bedsim.engine.transport``) mutates in place beside ``Grains``, declared once in
+``FLOW_FIELDS`` (``engine.fields``); the slots of its interval sums are ``Accumulator``. Units
+are SI.
 """
 
 from __future__ import annotations
@@ -12,54 +14,65 @@ from collections import namedtuple
 import numpy as np
 
 from bedsim.engine.features import EVERYTHING, flow_switches
+from bedsim.engine.fields import GRAIN, Field, Slot, build_state
 
-# f.acc[...]: sums over the steps of one output interval, read and reset by the caller
-A_STEPS = 0  # steps summed (1)
-A_VOLUME_FLUX = 1  # sum over moving grains of V u_x, per unit bed area (m^2/s)
-A_N_MOBILE = 2  # moving grains (1)
-A_MOBILE_UX = 3  # sum over moving grains of u_x (m/s)
-A_LAYER_VELOCITY = 4  # U_s (m/s)
-A_LAYER_THICKNESS = 5  # h_s (m)
-A_DRAG_TOTAL = 6  # streamwise drag on every grain that feels the flow, per unit area (Pa)
-A_DRAG_MOBILE = 7  # the part of it on moving grains (Pa)
-N_ACC = 8
 
-SurfaceFlow = namedtuple(
-    "SurfaceFlow",
-    [
-        "applied_stress",  # tau_0 (Pa)
-        "fluid_density",  # rho_f (kg/m^3)
-        "area",  # bed area A = Lx Ly (m^2)
-        "thickness_floor",  # least h_s (m)
-        "shelter_length",  # l, wake length in diameters (1)
-        "exposure_height",  # where E is evaluated: this many radii above a grain's centre (1)
-        "exposed_casters",  # only grains that feel the flow (moving, static surface) cast wakes
-        "d_max",  # largest diameter, for the wake reach (m)
-        "entrainable",  # bool (n,) grains that may leave the bed
-        "hold_lower",  # float64 (n,) a_lo of a static surface grain (m/s^2), see engine.surface
-        "hold_upper",  # float64 (n,) a_hi (m/s^2)
-        "surface",  # int64 (n,) static entrainable surface grains; first n_surface[0]
-        "n_surface",  # int64 (1,)
-        "in_surface",  # bool (n,) listed in ``surface``
-        "surface_where",  # int64 (n,) position in ``surface``, -1 when not listed
-        "by_height",  # int64 (n,) positions in ``surface`` in increasing height
-        "surface_dirty",  # bool (1,) the list changed since ``by_height`` was sorted
-        "wake_list",  # int64 (n,) surface grains inside a moving grain's wake after the drift
-        "n_wake",  # int64 (1,)
-        "wake_listed",  # bool (n,) listed in ``wake_list``
-        "hold_dirty",  # bool (n,) a* must be recomputed
-        "exposure_dirty",  # bool (n,) E must be recomputed
-        "dirty",  # int64 (n,) grains flagged in hold_dirty or exposure_dirty; first n_dirty[0]
-        "n_dirty",  # int64 (1,)
-        "dirty_listed",  # bool (n,)
-        "layer_thickness",  # float64 (1,) h_s (m)
-        "drag_sum",  # float64 (1,) last sum of streamwise drag (N)
-        "acc",  # float64 (N_ACC,) interval sums
-        "scratch_z",  # float64 (n,)
-        "scratch_f",  # float64 (n,)
-        "features",  # engine.features.FlowSwitches: coupled flow and sheltering compiled in or out
-    ],
+class Accumulator(Slot):
+    """The sums over the steps of one output interval in ``SurfaceFlow.acc``, one index
+    each, added at the end of every step and read and reset by the caller."""
+
+    STEPS = 0, "1", "steps summed"
+    VOLUME_FLUX = 1, "m2 s-1", "sum over moving grains of V u_x, per unit bed area"
+    N_MOBILE = 2, "1", "moving grains"
+    MOBILE_UX = 3, "m s-1", "sum over moving grains of u_x"
+    LAYER_VELOCITY = 4, "m s-1", "saltation-layer fluid velocity U_s"
+    LAYER_THICKNESS = 5, "m", "saltation-layer thickness h_s"
+    DRAG_TOTAL = 6, "Pa", "streamwise drag on every grain that feels the flow, per unit bed area"
+    DRAG_MOBILE = 7, "Pa", "the part of it on moving grains"
+
+
+_F8, _I8, _B = np.float64, np.int64, np.bool_
+
+FLOW_FIELDS = (
+    Field("applied_stress", float, None, "Pa", "applied fluid shear stress tau_0"),
+    Field("fluid_density", float, None, "kg m-3", "fluid density rho_f"),
+    Field("area", float, None, "m2", "bed area A = Lx Ly"),
+    Field("thickness_floor", float, None, "m", "least saltation-layer thickness h_s"),
+    Field("shelter_length", float, None, "1", "wake length l, in diameters"),
+    Field("exposure_height", float, None, "1", "where E is evaluated: this many radii above a grain's centre"),
+    Field("exposed_casters", bool, None, "1", "only grains that feel the flow (moving, static surface) cast wakes"),
+    Field("d_max", float, None, "m", "largest diameter, for the wake reach"),
+    Field("entrainable", _B, (GRAIN,), "1", "grains that may leave the bed"),
+    Field("hold_lower", _F8, (GRAIN,), "m s-2", "a_lo of a static surface grain (engine.surface)", np.inf),
+    Field("hold_upper", _F8, (GRAIN,), "m s-2", "a_hi of a static surface grain", -1.0),
+    Field("surface", _I8, (GRAIN,), "1", "static entrainable surface grains; first n_surface[0]", 0),
+    Field("n_surface", _I8, (1,), "1", "grains listed in surface", 0),
+    Field("in_surface", _B, (GRAIN,), "1", "listed in surface", False),
+    Field("surface_where", _I8, (GRAIN,), "1", "position in surface, -1 when not listed", -1),
+    Field("by_height", _I8, (GRAIN,), "1", "positions in surface in increasing height", 0),
+    Field("surface_dirty", _B, (1,), "1", "the list changed since by_height was sorted", True),
+    Field("wake_list", _I8, (GRAIN,), "1", "surface grains inside a moving grain's wake after the drift", 0),
+    Field("n_wake", _I8, (1,), "1", "grains listed in wake_list", 0),
+    Field("wake_listed", _B, (GRAIN,), "1", "listed in wake_list", False),
+    Field("hold_dirty", _B, (GRAIN,), "1", "a* must be recomputed", False),
+    Field("exposure_dirty", _B, (GRAIN,), "1", "E must be recomputed", False),
+    Field("dirty", _I8, (GRAIN,), "1", "grains flagged in hold_dirty or exposure_dirty; first n_dirty[0]", 0),
+    Field("n_dirty", _I8, (1,), "1", "grains listed in dirty", 0),
+    Field("dirty_listed", _B, (GRAIN,), "1", "listed in dirty", False),
+    Field("layer_thickness", _F8, (1,), "m", "saltation-layer thickness h_s"),
+    Field("drag_sum", _F8, (1,), "N", "last sum of streamwise drag", 0.0),
+    Field("acc", _F8, (len(Accumulator),), "1", "interval sums, by Accumulator (units there)", 0.0),
+    Field("scratch_z", _F8, (GRAIN,), "m", "scratch heights of surface grains", 0.0, checkpointed=False),
+    Field("scratch_f", _F8, (GRAIN,), "N", "scratch drags of surface grains", 0.0, checkpointed=False),
+    Field("features", None, None, "1", "engine.features.FlowSwitches: coupled flow and sheltering compiled in or out",
+          checkpointed=False),
 )
+"""The run's state beside ``Grains``, one declaration per field (``engine.fields``):
+the ``SurfaceFlow`` fields in order, what a fresh one holds and what a checkpoint keeps
+(its numbers are checked against the run's own)."""
+
+SurfaceFlow = namedtuple("SurfaceFlow", [field.name for field in FLOW_FIELDS])
+"""The bed surface, the flow over it and the run's tallies: the fields of ``FLOW_FIELDS``."""
 
 
 def make_surface_flow(n, *, applied_stress, fluid_density, area, thickness_floor, shelter_length, d_max,
@@ -72,44 +85,10 @@ def make_surface_flow(n, *, applied_stress, fluid_density, area, thickness_floor
     grains that feel the flow cast wakes; False: every grain). features: the processes compiled into the
     step (``engine.features``, default every one); the flow keeps its own switches,
     coupled flow and sheltering. Every hold limit and the surface list are marked for
-    computing at the first step.
+    computing at the first step; every other array starts as ``FLOW_FIELDS`` declares it.
     """
-    def ints():
-        return np.zeros(n, dtype=np.int64)
-
-    def flags():
-        return np.zeros(n, dtype=bool)
-
-    return SurfaceFlow(
-        applied_stress=float(applied_stress),
-        fluid_density=float(fluid_density),
-        area=float(area),
-        thickness_floor=float(thickness_floor),
-        shelter_length=float(shelter_length),
-        exposure_height=float(exposure_height),
-        exposed_casters=bool(exposed_casters),
-        d_max=float(d_max),
-        entrainable=np.asarray(entrainable, dtype=bool).copy(),
-        hold_lower=np.full(n, np.inf),
-        hold_upper=np.full(n, -1.0),
-        surface=ints(),
-        n_surface=np.zeros(1, dtype=np.int64),
-        in_surface=flags(),
-        surface_where=np.full(n, -1, dtype=np.int64),
-        by_height=ints(),
-        surface_dirty=np.ones(1, dtype=bool),
-        wake_list=ints(),
-        n_wake=np.zeros(1, dtype=np.int64),
-        wake_listed=flags(),
-        hold_dirty=flags(),
-        exposure_dirty=flags(),
-        dirty=ints(),
-        n_dirty=np.zeros(1, dtype=np.int64),
-        dirty_listed=flags(),
-        layer_thickness=np.array([float(thickness_floor)]),
-        drag_sum=np.zeros(1),
-        acc=np.zeros(N_ACC),
-        scratch_z=np.zeros(n),
-        scratch_f=np.zeros(n),
-        features=flow_switches(features),
-    )
+    return build_state(SurfaceFlow, FLOW_FIELDS, {GRAIN: n}, dict(
+        applied_stress=applied_stress, fluid_density=fluid_density, area=area,
+        thickness_floor=thickness_floor, shelter_length=shelter_length, exposure_height=exposure_height,
+        exposed_casters=exposed_casters, d_max=d_max, entrainable=entrainable,
+        layer_thickness=[float(thickness_floor)], features=flow_switches(features)))

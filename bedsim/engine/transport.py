@@ -36,16 +36,8 @@ from bedsim.engine.cells import neighbour_cells
 from bedsim.engine.deposition import release_static
 from bedsim.engine.drift import drift
 from bedsim.engine.enduring import resolve_enduring_contacts
-from bedsim.engine.surface_flow import (
-    A_DRAG_MOBILE,
-    A_DRAG_TOTAL,
-    A_LAYER_THICKNESS,
-    A_LAYER_VELOCITY,
-    A_MOBILE_UX,
-    A_N_MOBILE,
-    A_STEPS,
-    A_VOLUME_FLUX,
-)
+from bedsim.engine.surface_flow import Accumulator
+from bedsim.engine.fields import Slot
 from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.jit import kernel
 from bedsim.engine.layer import layer_velocity_step, merged_thickness, streamwise_drag
@@ -169,8 +161,8 @@ def flow_and_entrainment(g, p, f):
             slope += dforce
         total += mobile_drag
         f.drag_sum[0] = total
-        f.acc[A_DRAG_TOTAL] += total / f.area
-        f.acc[A_DRAG_MOBILE] += mobile_drag / f.area
+        f.acc[Accumulator.DRAG_TOTAL] += total / f.area
+        f.acc[Accumulator.DRAG_MOBILE] += mobile_drag / f.area
         sort_by_height(g, f)
         z_static = np.empty(ns)
         f_static = np.empty(ns)
@@ -205,12 +197,12 @@ def accumulate(g, f):
         i = g.mobile[k]
         flux += math.pi / 6.0 * g.diameter[i] ** 3 * g.vel[i, 0]
         ux += g.vel[i, 0]
-    f.acc[A_STEPS] += 1.0
-    f.acc[A_VOLUME_FLUX] += flux / f.area
-    f.acc[A_N_MOBILE] += g.n_mobile[0]
-    f.acc[A_MOBILE_UX] += ux
-    f.acc[A_LAYER_VELOCITY] += g.layer_velocity[0]
-    f.acc[A_LAYER_THICKNESS] += f.layer_thickness[0]
+    f.acc[Accumulator.STEPS] += 1.0
+    f.acc[Accumulator.VOLUME_FLUX] += flux / f.area
+    f.acc[Accumulator.N_MOBILE] += g.n_mobile[0]
+    f.acc[Accumulator.MOBILE_UX] += ux
+    f.acc[Accumulator.LAYER_VELOCITY] += g.layer_velocity[0]
+    f.acc[Accumulator.LAYER_THICKNESS] += f.layer_thickness[0]
 
 
 @kernel(inline="always")
@@ -252,13 +244,30 @@ def transport_step(g, p, f):
     tock(p, S_ACCUMULATE, t)
 
 
+class TrackColumn(Slot):
+    """The columns of the buffer ``run_transport_steps_tracking`` fills, one index each;
+    the lower-case member names are the trajectory variables they become
+    (``output.variables.TRAJECTORY_VARIABLES``). A grain's state (a code) and exposure
+    are stored as float64 like the rest."""
+
+    X = 0, "m", "streamwise position of the centre, wrapped into [0, Lx)"
+    Y = 1, "m", "cross-stream position of the centre, wrapped into [0, Ly)"
+    Z = 2, "m", "height of the centre above the plane z = 0"
+    U = 3, "m s-1", "streamwise velocity"
+    V = 4, "m s-1", "cross-stream velocity"
+    W = 5, "m s-1", "vertical velocity"
+    STATE = 6, "1", "STATIC or MOBILE"
+    EXPOSURE = 7, "1", "flow exposure E"
+
+
 @kernel
 def run_transport_steps_tracking(g, p, f, first_step, n_steps, every, tracked, out):
     """Run ``n_steps`` transport steps after step ``first_step``, recording the grains
     ``tracked`` (int64 (k,)) after every step whose number is a multiple of ``every``.
 
-    out: float64 (samples, k, 8) receives x, y, z (m), u, v, w (m/s), state and
-    exposure (1), one row per recorded step in order. Returns how many were recorded.
+    out: float64 (samples, k, len(TrackColumn)) receives the ``TrackColumn`` columns,
+    x, y, z (m), u, v, w (m/s), state and exposure (1), one row per recorded step in
+    order. Returns how many were recorded.
     """
     rows = 0
     lx, ly = g.geometry[3], g.geometry[4]
@@ -267,20 +276,20 @@ def run_transport_steps_tracking(g, p, f, first_step, n_steps, every, tracked, o
         if (first_step + k) % every == 0:
             for q in range(tracked.shape[0]):
                 i = tracked[q]
-                out[rows, q, 0] = g.pos[i, 0] % lx
-                out[rows, q, 1] = g.pos[i, 1] % ly
-                out[rows, q, 2] = g.pos[i, 2]
-                out[rows, q, 3] = g.vel[i, 0]
-                out[rows, q, 4] = g.vel[i, 1]
-                out[rows, q, 5] = g.vel[i, 2]
-                out[rows, q, 6] = g.state[i]
-                out[rows, q, 7] = g.exposure[i]
+                out[rows, q, TrackColumn.X] = g.pos[i, 0] % lx
+                out[rows, q, TrackColumn.Y] = g.pos[i, 1] % ly
+                out[rows, q, TrackColumn.Z] = g.pos[i, 2]
+                out[rows, q, TrackColumn.U] = g.vel[i, 0]
+                out[rows, q, TrackColumn.V] = g.vel[i, 1]
+                out[rows, q, TrackColumn.W] = g.vel[i, 2]
+                out[rows, q, TrackColumn.STATE] = g.state[i]
+                out[rows, q, TrackColumn.EXPOSURE] = g.exposure[i]
             rows += 1
     return rows
 
 
 _NOTHING_TRACKED = np.empty(0, dtype=np.int64)
-_NO_RECORDS = np.empty((0, 0, 8))
+_NO_RECORDS = np.empty((0, 0, len(TrackColumn)))
 
 
 def run_transport_steps(g, p, f, n_steps):

@@ -14,6 +14,7 @@ import numpy as np
 
 from bedsim.bed.arrays import BedArrays
 from bedsim.config.models import BedSpec
+from bedsim.engine.transport import TrackColumn
 from bedsim.numerical_checks.stability import BASE_BED
 
 __all__ = ["CHECK_BED", "settled_bed", "single_grain_scene", "record_steps", "TRACK"]
@@ -22,8 +23,8 @@ CHECK_BED: dict[str, Any] = dict(BASE_BED)
 """The small bed the settling check releases its grains over: the base bed of ``bedsim
 check stability``, 600 paper grains (2-8 mm) in a 30 mm box."""
 
-TRACK = {name: k for k, name in enumerate(("x", "y", "z", "u", "v", "w", "state", "exposure"))}
-"""Columns of a recorded path (``engine.transport.run_transport_steps_tracking``): position (m),
+TRACK = {column.name.lower(): column for column in TrackColumn}
+"""Columns of a recorded path (``engine.transport.TrackColumn``), by name: position (m),
 velocity (m/s), state code and exposure (1)."""
 
 _BEDS: dict[str, tuple[BedArrays, BedSpec]] = {}
@@ -70,7 +71,7 @@ def single_grain_scene(bed: tuple[BedArrays, BedSpec], diameter: float, layer_ve
 
 def record_steps(scene, steps: int) -> np.ndarray:
     """Run ``steps`` steps of ``scene``, recording its released grain after each:
-    float64 (steps, 8), columns TRACK (x taken modulo the box)."""
+    float64 (steps, len(TRACK)), columns TRACK (x taken modulo the box)."""
     from bedsim.engine.transport import run_transport_steps_tracking
 
     out = np.zeros((steps, scene.tracked.size, len(TRACK)))

@@ -1,8 +1,9 @@
 """Checkpoints of a run: everything needed to continue it bit for bit.
 
-A checkpoint holds every array of the engine state (``Grains`` and ``SurfaceFlow``), the
-sampler's running tallies and the loop's position (intervals done, records written to
-each output file). It is one ``.npz`` file written to a temporary name and renamed, so
+A checkpoint holds the engine state that its declarations mark as checkpointed
+(``GRAIN_FIELDS`` and ``FLOW_FIELDS``: every array but the scratch ones, and the flow's
+numbers, which must equal the resumed run's own), the sampler's running tallies and the
+loop's position (intervals done, records written to each output file). It is one ``.npz`` file written to a temporary name and renamed, so
 a run killed while writing keeps the previous checkpoint. It also holds a sha256 of
 every array it holds and what wrote it (the config hash, the bedsim version and the
 hash of the engine's source), so a damaged or edited checkpoint, or one of another
@@ -23,8 +24,9 @@ from typing import Any
 import numpy as np
 
 from bedsim.atomic import atomic_output
-from bedsim.engine.surface_flow import SurfaceFlow
-from bedsim.engine.state import Grains
+from bedsim.engine.fields import checkpointed
+from bedsim.engine.surface_flow import FLOW_FIELDS, SurfaceFlow
+from bedsim.engine.state import GRAIN_FIELDS, Grains
 from bedsim.errors import BedsimError
 from bedsim.pause import pause_point
 
@@ -63,10 +65,20 @@ def writer_identity(config_hash: str) -> dict[str, str]:
             "engine_source": _engine_source_hash()}
 
 
-def _state_items(state):
-    """(name, value) of the arrays and numbers of a Grains or SurfaceFlow: its state. The
-    switches of the compiled step (``SurfaceFlow.features``) come from the config, not the run."""
-    return [(name, value) for name, value in state._asdict().items() if not isinstance(value, tuple)]
+def _kept(grains: Grains, flow: SurfaceFlow):
+    """(entry name, declared field, value) of every field of ``grains`` and ``flow``
+    that a checkpoint keeps (``Field.checkpointed``)."""
+    return [(prefix + field.name, field, getattr(state, field.name))
+            for prefix, state, fields in ((_GRAINS, grains, GRAIN_FIELDS), (_FLOW, flow, FLOW_FIELDS))
+            for field in checkpointed(fields)]
+
+
+def _fits(field, saved: np.ndarray, value) -> bool:
+    """Whether ``saved`` can be restored into the array ``value`` (same shape and dtype),
+    or equals the number ``value``."""
+    if field.is_array:
+        return saved.shape == value.shape and saved.dtype == value.dtype
+    return saved.item() == value
 
 
 def save_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceFlow, loop: dict[str, Any],
@@ -75,10 +87,8 @@ def save_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceF
     (`writer_identity`) with their checksum to ``path`` atomically."""
     target = Path(path)
     arrays: dict[str, np.ndarray] = {}
-    for name, value in _state_items(grains):
-        arrays[_GRAINS + name] = np.asarray(value)
-    for name, value in _state_items(flow):
-        arrays[_FLOW + name] = np.asarray(value)
+    for key, _field, value in _kept(grains, flow):
+        arrays[key] = np.asarray(value)
     for name, value in loop.items():
         arrays[_LOOP + name] = np.asarray(value)
     for name, value in identity.items():
@@ -124,17 +134,12 @@ def load_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceF
     shapes; BedsimError (one line) otherwise, before anything is restored."""
     source = Path(path)
     stored = read_checkpoint(source, identity)
-    for prefix, state in ((_GRAINS, grains), (_FLOW, flow)):
-        for name, value in _state_items(state):
-            key = prefix + name
-            saved = stored.get(key)
-            if not isinstance(value, np.ndarray):
-                if saved is None or saved.item() != value:
-                    raise BedsimError(f"checkpoint {source} was written by another run ({name} differs)")
-            elif saved is None or saved.shape != value.shape or saved.dtype != value.dtype:
-                raise BedsimError(f"checkpoint {source} was written by another run ({name} differs)")
-    for prefix, state in ((_GRAINS, grains), (_FLOW, flow)):
-        for name, value in _state_items(state):
-            if isinstance(value, np.ndarray):
-                value[...] = stored[prefix + name]
+    kept = _kept(grains, flow)
+    for key, field, value in kept:
+        saved = stored.get(key)
+        if saved is None or not _fits(field, saved, value):
+            raise BedsimError(f"checkpoint {source} was written by another run ({field.name} differs)")
+    for key, field, value in kept:
+        if field.is_array:
+            value[...] = stored[key]
     return {name[len(_LOOP):]: value for name, value in stored.items() if name.startswith(_LOOP)}

@@ -1,8 +1,9 @@
 """What a stretch of a run measured, computed in one place from the engine's tallies.
 
-The engine keeps running tallies: per-step interval sums in ``SurfaceFlow.acc`` (the
-``engine.surface_flow.A_*`` slots), cumulative counters in ``Grains.counters`` (``state.Counter``) and
-cumulative streamwise momentum exchanges in ``Grains.momentum`` (``M_*``, kg m/s).
+The engine keeps running tallies: per-step interval sums in ``SurfaceFlow.acc`` (by
+``surface_flow.Accumulator``), cumulative counters in ``Grains.counters`` (by ``state.Counter``)
+and cumulative streamwise momentum exchanges in ``Grains.momentum`` (by ``state.Momentum``,
+kg m/s).
 Everything a run reports over an interval, and every total over a whole run, is made
 here from those: the transport rate phi, the momentum budget and its parts, the
 counts of collisions, entrainments and depositions. ``bedsim run``, the convergence
@@ -18,35 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from bedsim.engine.surface_flow import (
-    A_DRAG_TOTAL,
-    A_LAYER_THICKNESS,
-    A_LAYER_VELOCITY,
-    A_MOBILE_UX,
-    A_N_MOBILE,
-    A_STEPS,
-    A_VOLUME_FLUX,
-)
-from bedsim.engine.state import (
-    Counter,
-    M_BED_LOSS,
-    M_DEPOSITION_LOSS,
-    M_HALT_LOSS,
-    M_PAIR_LOSS,
-    M_SUPPLY,
-)
+from bedsim.engine.surface_flow import Accumulator
+from bedsim.engine.state import LOSS_PARTS, Counter, Momentum
 from bedsim.engine.transport import mobile_momentum_x
 
 __all__ = ["LOSS_VARIABLES", "SUMS_STATE", "Tallies", "IntervalSums", "momentum_budget", "collision_count",
            "entrainment_count"]
 
-LOSS_VARIABLES = {
-    "tau_loss_bed": M_BED_LOSS,
-    "tau_loss_pairs": M_PAIR_LOSS,
-    "tau_loss_deposition": M_DEPOSITION_LOSS,
-    "tau_loss_halts": M_HALT_LOSS,
-}
-"""The parts of tau_collision_loss, each from its engine accumulator."""
+LOSS_VARIABLES = {f"tau_{part.name.lower()}": part for part in LOSS_PARTS}
+"""The parts of tau_collision_loss (run.nc's tau_loss_bed, ...), each from its engine
+accumulator (``state.LOSS_PARTS``)."""
 
 SUMS_STATE = ("momentum", "counters", "mobile_momentum", "mobile_ux_sum", "grain_steps", "steps")
 """IntervalSums attributes that a checkpoint keeps (as ``sampler_<name>``)."""
@@ -66,7 +48,7 @@ def entrainment_count(counters: np.ndarray) -> int:
 @dataclass(frozen=True)
 class Tallies:
     """The engine's cumulative tallies at one moment: the momentum exchanges (kg m/s,
-    by ``M_*`` part), the counters (1, by ``state.Counter``) and the streamwise momentum of the
+    by ``state.Momentum``), the counters (1, by ``state.Counter``) and the streamwise momentum of the
     moving grains, added mass included (kg m/s)."""
 
     momentum: np.ndarray
@@ -89,7 +71,7 @@ def momentum_budget(before: Tallies, after: Tallies, scale: float = 1.0) -> dict
     supply - loss - change, which closes to round-off.
     """
     d_m = after.momentum - before.momentum
-    supply = d_m[M_SUPPLY] * scale
+    supply = d_m[Momentum.SUPPLY] * scale
     parts = {name: d_m[index] * scale for name, index in LOSS_VARIABLES.items()}
     loss = sum(parts.values())
     change = (after.mobile_momentum - before.mobile_momentum) * scale
@@ -139,24 +121,25 @@ class IntervalSums:
         resets the interval sums."""
         scene = self.scene
         acc = scene.flow.acc
-        steps = acc[A_STEPS]
+        steps = acc[Accumulator.STEPS]
         duration = steps * self.dt
         per_area_time = 1.0 / (self.area * duration)
         now = Tallies.of(scene)
         budget = momentum_budget(self.tallies, now, per_area_time)
         d_c = now.counters - self.counters
-        q = acc[A_VOLUME_FLUX] / steps
+        q = acc[Accumulator.VOLUME_FLUX] / steps
         coupled = scene.features.coupled_flow is not None
         record = {
             "transport_rate": q,
             "mass_transport_rate": scene.grain_density * q,
             "phi": q / self.phi_scale,
-            "n_mobile": acc[A_N_MOBILE] / steps,
-            "mobile_velocity_x": acc[A_MOBILE_UX] / acc[A_N_MOBILE] if acc[A_N_MOBILE] > 0 else math.nan,
-            "layer_velocity": acc[A_LAYER_VELOCITY] / steps,
-            "layer_thickness": acc[A_LAYER_THICKNESS] / steps if coupled else math.nan,
+            "n_mobile": acc[Accumulator.N_MOBILE] / steps,
+            "mobile_velocity_x": (acc[Accumulator.MOBILE_UX] / acc[Accumulator.N_MOBILE]
+                                  if acc[Accumulator.N_MOBILE] > 0 else math.nan),
+            "layer_velocity": acc[Accumulator.LAYER_VELOCITY] / steps,
+            "layer_thickness": acc[Accumulator.LAYER_THICKNESS] / steps if coupled else math.nan,
             "tau_applied": scene.applied_stress if coupled else math.nan,
-            "tau_drag_total": acc[A_DRAG_TOTAL] / steps if coupled else math.nan,
+            "tau_drag_total": acc[Accumulator.DRAG_TOTAL] / steps if coupled else math.nan,
             "tau_drag_mobile": budget["supply"],
             "tau_collision_loss": budget["loss"],
             **{name: budget[name] for name in LOSS_VARIABLES},
@@ -170,8 +153,8 @@ class IntervalSums:
         self.momentum = now.momentum
         self.counters = now.counters
         self.mobile_momentum = now.mobile_momentum
-        self.mobile_ux_sum += acc[A_MOBILE_UX]
-        self.grain_steps += acc[A_N_MOBILE]
+        self.mobile_ux_sum += acc[Accumulator.MOBILE_UX]
+        self.grain_steps += acc[Accumulator.N_MOBILE]
         self.steps += int(steps)
         acc[:] = 0.0
         return record

@@ -87,7 +87,7 @@ class Scene:
         """Take ``n_steps`` steps after step number ``first_step``, and after each step
         whose number is a multiple of ``every`` put the tracked grains' x, y, z (m), u,
         v, w (m/s), state and exposure (1) into the next row of ``out``, float64
-        (rows, tracked, 8)."""
+        (rows, tracked, len(TrackColumn)) (``engine.transport.TrackColumn``)."""
         run_transport_steps_tracking(self.grains, self.physics, self.flow, first_step, n_steps, every, self.tracked, out)
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from bedsim.config.io import normalised_toml, spec_hash
+from bedsim.engine.transport import TrackColumn
 from bedsim.output.timeseries import TimeSeriesWriter, truncate_records
 from bedsim.output.variables import (
     RUN_VARIABLES,
@@ -35,9 +36,11 @@ SERIES = ("time", "phi", "layer_velocity", "n_mobile", "tau_drag_mobile", "tau_c
           *LOSS_VARIABLES, "momentum_budget_residual")
 """The record variables the summary needs, kept in memory as the run goes."""
 
-TRACK_COLUMNS = tuple(variable.name for variable in TRAJECTORY_VARIABLES)
-"""Columns of the buffer ``Scene.advance_tracking`` fills, in the registry's order
-(x, y, z, u, v, w, state, exposure), which is the kernel's (``tests/test_simulation.py``)."""
+TRACK_COLUMNS = tuple(column.name.lower() for column in TrackColumn)
+"""Columns of the buffer ``Scene.advance_tracking`` fills, in order: the engine's
+``TrackColumn``, each the trajectory variable of its name."""
+if set(TRACK_COLUMNS) != {variable.name for variable in TRAJECTORY_VARIABLES}:
+    raise RuntimeError(f"the engine's track columns {TRACK_COLUMNS} are not the trajectory variables")
 
 
 @dataclass(frozen=True)
@@ -69,10 +72,11 @@ class Plan:
         return self.n_intervals * self.steps_per_interval
 
 
-def _column(rows: np.ndarray, name: str) -> np.ndarray:
-    """One variable of a recorded buffer (samples x tracked grains x TRACK_COLUMNS)."""
-    values = rows[..., TRACK_COLUMNS.index(name)]
-    return values.astype(np.int32) if name == "state" else values.copy()
+def _column(rows: np.ndarray, variable) -> np.ndarray:
+    """One trajectory variable (a ``Variable``) of a recorded buffer (samples x tracked
+    grains x TRACK_COLUMNS), in its stored dtype."""
+    values = rows[..., TrackColumn[variable.name.upper()]]
+    return values.astype(np.int32) if variable.dtype == "i4" else values.copy()
 
 
 def grain_record(scene: Scene, which: np.ndarray, names) -> dict[str, np.ndarray]:
@@ -116,7 +120,7 @@ class TrajectoryWriter:
         sim.scene.advance_tracking(step, n_steps, every, buffer)
         first = (step // every + 1) * every
         self.writer.append_block((first + every * np.arange(rows)) * sim.time_step,
-                                 {name: _column(buffer, name) for name in self.names})
+                                 {variable.name: _column(buffer, variable) for variable in TRAJECTORY_VARIABLES})
 
 
 class SnapshotWriter:
