@@ -28,8 +28,8 @@ from bedsim.engine.state import (
     Counter,
     EVENT_CELL,
     EVENT_PLANE,
-    M_HALT_LOSS,
     MOBILE,
+    Momentum,
     PLANE,
 )
 
@@ -38,7 +38,7 @@ from bedsim.engine.state import (
 def halt(g, p, i):
     """Stop grain ``i``: it is caught in a train of more than p.max_events contacts in
     this step (counted in Counter.EVENT_CAP_HITS; the stability check reports it)."""
-    g.momentum[M_HALT_LOSS] += p.momentum_scale * g.mass[i] * g.vel[i, 0]
+    g.momentum[Momentum.LOSS_HALTS] += p.momentum_scale * g.mass[i] * g.vel[i, 0]
     g.vel[i, 0] = 0.0
     g.vel[i, 1] = 0.0
     g.vel[i, 2] = 0.0

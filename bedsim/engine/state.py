@@ -72,8 +72,6 @@ class Momentum(Slot):
 N_MOMENTUM = len(Momentum)
 LOSS_PARTS = tuple(member for member in Momentum if member is not Momentum.SUPPLY)
 """The accumulators that together make the moving grains' momentum loss."""
-M_HALT_LOSS = Momentum.LOSS_HALTS
-"""Momentum.LOSS_HALTS under the name ``drift`` still imports."""
 
 N_EVENT_BINS = 12
 """Bins of g.event_histogram: a grain-step of n events counts in bin n.bit_length()
