@@ -2,7 +2,8 @@
 
 While `stops_cleanly` is active the first SIGINT (Ctrl-C) or SIGTERM (what a batch
 scheduler sends before it kills a job) only sets a flag. The loops look at it where the
-state is whole: a run after each output interval (it then writes a checkpoint), a
+state is whole: a run between two pieces of its steps, inside an output interval or at its
+end (it then writes a checkpoint; ``run.simulation``), a
 settle between two compiled calls of its steps (nothing is stored), a sweep between
 runs. They raise `Interrupted`, and `stops_cleanly` prints one line on stderr, saying
 where the work stopped and the command that resumes it, and exits with 128 + the

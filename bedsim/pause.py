@@ -9,6 +9,8 @@ that takes long, so that a second signal arrives in the middle of it). A test th
 signal, or SIGKILL, at that exact point. The points:
 
 - ``interval``: a run's output interval is written and synced, before its checkpoint;
+- ``piece``: a run between two pieces of the steps of an interval (``run.simulation``;
+  a run's first piece is one step);
 - ``checkpoint-write``: half of a checkpoint's bytes are in its temporary file;
 - ``checkpoint-rename``: the checkpoint's temporary file is whole, before the rename;
 - ``settle``: a bed about to be settled into the shared cache, its lock held;

@@ -1,5 +1,6 @@
 """SIGINT and SIGTERM sent to a real `bedsim` process during settle, run and sweep: it
-finishes the current output interval (or compiled call), keeps its work, prints one
+finishes the step under way (a run: the piece of steps under way, inside an output
+interval or at its end; a settle: the compiled call), keeps its work, prints one
 line naming the command that resumes it, exits 130 / 143, and the resumed work is bit
 for bit the unbroken one's (docs/reliability.md)."""
 
@@ -22,6 +23,7 @@ from fault_helpers import (
     bedsim_lines,
     finish,
     run_bedsim,
+    run_records,
     send,
     start,
     tiny_run_toml,
@@ -71,6 +73,35 @@ def test_a_signalled_run_checkpoints_says_how_to_resume_and_resumes_bit_for_bit(
     assert "resuming cut at t = 0.1 s" in resumed.stderr
     assert_same_run(workdir / "cut", reference_run)
     assert not (workdir / "cut" / "checkpoint.npz").exists()
+
+
+TRACKED = "[output]\ntrajectory_grains = [0, 5, 9]\ntrajectory_interval = 0.004\n"
+"""Grains whose trajectories the run inside an interval records, every 2 steps."""
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_inside_an_interval_stops_at_that_step_and_the_resumed_run_is_the_unbroken_one(
+        workdir: Path, signum: int) -> None:
+    # output intervals of 0.2 s (100 steps): the run stops after its first piece of one step
+    (workdir / "long.toml").write_text(tiny_run_toml(interval=0.2) + TRACKED)
+    whole = run_bedsim(["run", "long.toml", "--out", "whole"], workdir)
+    assert whole.returncode == 0, whole.stderr
+    process = start(["run", "long.toml", "--out", "cut"], workdir, pause="piece:1")
+    wait_for_pause(process, workdir)
+    send(process, signum)
+    stopped = finish(process)
+    assert stopped.returncode == EXIT_STATUS[signum], stopped.stderr
+    lines = bedsim_lines(stopped.stderr)
+    assert len(lines) == 1 and lines[0].startswith(
+        f"bedsim: interrupted by {signal.Signals(signum).name}: run stopped at t = 0.002 s of 0.4 s, "
+        "checkpoint cut/checkpoint.npz written; resume with: "), stopped.stderr
+    assert read_time_series(workdir / "cut" / "run.nc").sizes["time"] == 0, "no interval ended"
+    assert read_time_series(workdir / "cut" / "trajectories.nc").sizes["time"] == 1, "the record at t = 0"
+    resumed = run_bedsim(resume_command(lines[0]), workdir)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resuming cut at t = 0.002 s" in resumed.stderr
+    assert_same_run(workdir / "cut", workdir / "whole")
+    assert run_records(workdir / "cut" / "trajectories.nc") == run_records(workdir / "whole" / "trajectories.nc")
 
 
 def test_a_second_sigint_stops_at_once_and_resume_still_gives_the_unbroken_run(

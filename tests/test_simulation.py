@@ -8,6 +8,7 @@ import pytest
 
 from bedsim.config.run_models import RunConfig
 from bedsim.engine.state import Counter
+from bedsim.engine.surface_flow import Accumulator
 from bedsim.run.callbacks import KeepSeries
 from bedsim.run.diagnostics import (
     LOSS_VARIABLES,
@@ -59,9 +60,49 @@ def test_the_clock_counts_steps_and_intervals_and_calls_back_after_each(small_be
 
 def test_a_schedule_that_is_not_whole_intervals_is_refused(small_bed):
     sc = _scene(small_bed)
-    for interval, stop, step in ((0, 10, 0), (3, 10, 0), (5, 10, 3)):
-        with pytest.raises(ValueError, match="whole numbers of intervals"):
+    for interval, stop, step in ((0, 10, 0), (3, 10, 0), (5, 10, 15), (5, 10, -1)):
+        with pytest.raises(ValueError, match="whole number of intervals"):
             Simulation(sc, interval_steps=interval, stop_step=stop, step=step)
+    Simulation(sc, interval_steps=5, stop_step=10, step=3)  # a run resumed inside an interval
+
+
+class _Looks(Callback):
+    """Looks between the pieces of each interval (so that it is taken in pieces); with
+    ``cut_at``, cuts the interval short at the first piece that ends at or after it."""
+
+    def __init__(self, cut_at=None):
+        self.looked, self.cut_at, self.cut = [], cut_at, []
+
+    def inside(self, sim):
+        self.looked.append(sim.step)
+        if self.cut_at is not None and sim.step >= self.cut_at:
+            sim.stopping = 2
+
+    def cut_short(self, sim):
+        self.cut.append(sim.step)
+
+
+def test_intervals_taken_in_pieces_move_the_grains_as_in_one_call(small_bed):
+    whole, pieces = _scene(small_bed), _scene(small_bed)
+    looks = _Looks()
+    kept = [KeepSeries("phi", "layer_velocity"), KeepSeries("phi", "layer_velocity")]
+    Simulation(whole, interval_steps=40, stop_step=80, callbacks=[kept[0]]).run()
+    Simulation(pieces, interval_steps=40, stop_step=80, callbacks=[looks, kept[1]]).run()
+    assert looks.looked[0] == 1 and len(looks.looked) >= 2, "the first piece is one step"
+    assert all(step % 40 for step in looks.looked), "looked at between steps inside an interval only"
+    for name in STATE:
+        assert np.array_equal(getattr(whole.grains, name), getattr(pieces.grains, name)), name
+    assert kept[0].series == kept[1].series
+
+
+def test_an_interval_cut_short_stops_at_that_step_with_its_sums_so_far(small_bed):
+    sc = _scene(small_bed)
+    looks, log = _Looks(cut_at=1), _Log()
+    sim = Simulation(sc, interval_steps=40, stop_step=80, callbacks=[looks, log])
+    sim.run()
+    assert looks.cut == [1] and sim.step == 1 and not sim.finished
+    assert log.calls == [("start", 0)], "no interval record"
+    assert sc.flow.acc[Accumulator.STEPS] == 1, "the interval's sums hold its one step"
 
 
 def test_a_callback_can_stop_the_simulation(small_bed):

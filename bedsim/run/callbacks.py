@@ -56,20 +56,28 @@ class StopWhenUnstable(Callback):
 
 
 class PausePoint(Callback):
-    """The test-only pause point ``name`` (``bedsim.pause``) after every interval."""
+    """The test-only pause points (``bedsim.pause``) ``name`` after every interval and
+    ``inside`` between two pieces of one."""
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, inside: str):
         self.name = name
+        self.inside_name = inside
 
     def interval(self, sim, record: dict[str, Any]) -> None:
         """Pause here when the tests ask for it."""
         pause_point(self.name)
 
+    def inside(self, sim) -> None:
+        """Pause here when the tests ask for it."""
+        pause_point(self.inside_name)
+
 
 class NoticeInterrupts(Callback):
     """A SIGINT or SIGTERM (``bedsim.interrupt``): one received before the first step
-    stops at once (nothing kept); one received by the end of an interval before the
-    last sets ``sim.stopping``, acted on by ``StopWhenInterrupted``."""
+    stops at once (nothing kept); one received later sets ``sim.stopping`` after the
+    piece of steps under way (``Simulation``: about PIECE_SECONDS of wall time) or at
+    the end of an interval before the last, acted on by ``Checkpoints`` and
+    ``StopWhenInterrupted``."""
 
     def __init__(self, describe: Describe):
         self.describe = describe
@@ -82,9 +90,14 @@ class NoticeInterrupts(Callback):
         """Note a signal received by now."""
         sim.stopping = interrupt.requested() if not sim.finished else None
 
+    def inside(self, sim) -> None:
+        """Note a signal received by now: the interval is cut short."""
+        sim.stopping = interrupt.requested()
+
 
 class StopWhenInterrupted(Callback):
-    """Raises ``Interrupted`` after an interval at which an interrupt was noticed."""
+    """Raises ``Interrupted`` after an interval at which an interrupt was noticed, or
+    once one cut an interval short."""
 
     def __init__(self, describe: Describe):
         self.describe = describe
@@ -93,6 +106,10 @@ class StopWhenInterrupted(Callback):
         """Stop if ``sim.stopping``."""
         if sim.stopping is not None:
             raise Interrupted(sim.stopping, self.describe(sim, True))
+
+    def cut_short(self, sim) -> None:
+        """Stop."""
+        self.interval(sim, {})
 
 
 class ReportProgress(Callback):
@@ -122,9 +139,10 @@ class WallClock:
 class Checkpoints(Callback):
     """A checkpoint at ``path`` after an interval before the last, when ``every`` wall
     seconds have passed since the last one (0: after every interval) or an interrupt
-    was noticed. It holds the engine state, the interval sums, the summary's series,
-    the records of every open file and the wall time (``resume_point`` reads them
-    back)."""
+    was noticed, and where an interrupt cut an interval short. It holds the step, the
+    engine state (with the sums of an interval under way), the interval sums, the
+    summary's series, the records of every open file and the wall time
+    (``resume_point`` reads them back)."""
 
     def __init__(self, path: Path, every: float, identity: dict[str, str], record, outputs, clock: WallClock):
         self.path = path
@@ -137,10 +155,14 @@ class Checkpoints(Callback):
 
     def interval(self, sim, record: dict[str, Any]) -> None:
         """Write a checkpoint when one is due."""
-        now = time.perf_counter()
-        if sim.finished or (sim.stopping is None and now - self.last < self.every):
+        if sim.finished or (sim.stopping is None and time.perf_counter() - self.last < self.every):
             return
-        loop = {"intervals": sim.intervals_done, "wall_time_s": self.clock.elapsed(now)}
+        self.cut_short(sim)
+
+    def cut_short(self, sim) -> None:
+        """Write a checkpoint at ``sim.step``."""
+        now = time.perf_counter()
+        loop = {"step": sim.step, "wall_time_s": self.clock.elapsed(now)}
         loop.update({"sampler_" + name: value for name, value in sim.sums.saved().items()})
         loop.update({"series_" + name: np.asarray(self.record.series[name], dtype=float) for name in SERIES})
         loop.update({"records_" + name: count for name, count in self.outputs.records().items()})
@@ -149,22 +171,25 @@ class Checkpoints(Callback):
 
 
 class ResumePoint(NamedTuple):
-    """Where a checkpoint left a run: output intervals done, wall time spent (s), the
-    interval sums (``IntervalSums.restore``), the summary's series and the records
-    written to each output file."""
+    """Where a checkpoint left a run: the step reached (inside an interval, after an
+    interrupt), wall time spent (s), the interval sums (``IntervalSums.restore``), the
+    summary's series and the records written to each output file."""
 
-    intervals: int
+    step: int
     wall_time_s: float
     sums: dict[str, np.ndarray]
     series: dict[str, list]
     records: dict[str, int]
 
 
-def resume_point(state: dict[str, np.ndarray]) -> ResumePoint:
+def resume_point(state: dict[str, np.ndarray], source: Path | str = "checkpoint") -> ResumePoint:
     """The ResumePoint in the loop state of a checkpoint (``load_checkpoint``), as
-    ``Checkpoints`` wrote it."""
+    ``Checkpoints`` wrote it; ``source`` names the file in the error of one that holds no step."""
     prefix = "records_"
-    return ResumePoint(int(state["intervals"]), float(state["wall_time_s"]),
+    if "step" not in state:
+        raise BedsimError(f"checkpoint {source} holds no step (written by an earlier bedsim): start the run "
+                          "again with --overwrite")
+    return ResumePoint(int(state["step"]), float(state["wall_time_s"]),
                        {name: state["sampler_" + name] for name in SUMS_STATE},
                        {name: state["series_" + name].tolist() for name in SERIES},
                        {name[len(prefix):]: int(value) for name, value in state.items() if name.startswith(prefix)})

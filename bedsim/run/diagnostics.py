@@ -84,15 +84,17 @@ class IntervalSums:
     grains and of their u_x.
 
     Made at the start of a simulation: the interval sums (``SurfaceFlow.acc``) start from zero
-    there.
+    there, unless it starts inside an interval (``partial``: a run resumed from a
+    checkpoint written inside one, whose sums of the interval so far the scene holds).
     """
 
-    def __init__(self, scene):
+    def __init__(self, scene, partial: bool = False):
         self.scene = scene
         self.area = scene.flow.area
         self.dt = scene.physics.time_step
         self.phi_scale = scene.phi_scale
-        scene.flow.acc[:] = 0.0
+        if not partial:
+            scene.flow.acc[:] = 0.0
         start = Tallies.of(scene)
         self.momentum = start.momentum
         self.counters = start.counters

@@ -164,7 +164,8 @@ def _run_locked(config, scene: Scene, plan: Plan, bed, out_dir: Path, continuing
     identity = writer_identity(spec_hash(config))
     resumed = None
     if continuing:
-        resumed = resume_point(load_checkpoint(out_dir / CHECKPOINT_NAME, scene.grains, scene.flow, identity))
+        resumed = resume_point(load_checkpoint(out_dir / CHECKPOINT_NAME, scene.grains, scene.flow, identity),
+                               out_dir / CHECKPOINT_NAME)
         outputs = Outputs.reopen(out_dir, resumed.records)
     else:
         _clear_run_folder(out_dir)
@@ -174,13 +175,13 @@ def _run_locked(config, scene: Scene, plan: Plan, bed, out_dir: Path, continuing
         clock = WallClock(started, resumed.wall_time_s if resumed else 0.0)
         record = RunRecord(outputs.run, resumed.series if resumed else None)
         stopped_at = partial(_stopped_at, out_dir)
-        callbacks = [record, StopWhenUnstable(out_dir / "run.nc"), PausePoint("interval"),
+        callbacks = [record, StopWhenUnstable(out_dir / "run.nc"), PausePoint("interval", inside="piece"),
                      NoticeInterrupts(stopped_at),
                      Checkpoints(out_dir / CHECKPOINT_NAME, checkpoint_every, identity, record, outputs, clock),
                      *([ReportProgress(progress)] if progress is not None else []),
                      StopWhenInterrupted(stopped_at)]
         sim = Simulation(scene, interval_steps=plan.steps_per_interval, stop_step=plan.stop_step,
-                         step=resumed.intervals * plan.steps_per_interval if resumed else 0,
+                         step=resumed.step if resumed else 0,
                          callbacks=callbacks, **outputs.scheduled(plan))
         if resumed:
             sim.sums.restore(resumed.sums)

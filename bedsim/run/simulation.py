@@ -10,7 +10,13 @@ time steps. The Simulation owns everything around that:
   given it in turn;
 - writers on their own schedules inside an interval: trajectories sampled in the
   compiled loop every so many steps, snapshots of the bed every so many steps
-  (``run.writers``).
+  (``run.writers``);
+- stops inside an interval: where a callback looks between steps (``Callback.inside``:
+  a run's interrupts), the interval's steps are taken in pieces of about PIECE_SECONDS
+  of wall time, and a callback may cut the interval short after any piece; the run
+  then stops at that step (``Callback.cut_short``: a checkpoint, from which a resumed
+  run finishes the interval bit for bit). Pieces change no result: a step carries
+  nothing from the compiled call it was taken in.
 
 Everything that advances a scene goes through it: ``bedsim run`` (``run.folder``), the
 convergence and stability checks, the benchmarks and the sweep's warm-up.
@@ -18,12 +24,16 @@ convergence and stability checks, the benchmarks and the sweep's warm-up.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable
 from typing import Any
 
 from bedsim.run.diagnostics import IntervalSums
 
-__all__ = ["Callback", "Simulation"]
+__all__ = ["Callback", "Simulation", "PIECE_SECONDS"]
+
+PIECE_SECONDS = 0.25
+"""Wall time (s) of the pieces an interval is taken in when a callback looks between steps."""
 
 
 class Callback:
@@ -36,11 +46,20 @@ class Callback:
     def interval(self, sim: Simulation, record: dict[str, Any]) -> None:
         """Called after each output interval, with its record (``IntervalSums.sample``)."""
 
+    def inside(self, sim: Simulation) -> None:
+        """Called between two pieces of an interval (see the module's docstring); it
+        may set ``sim.stopping`` to cut the interval short. A callback that overrides
+        it makes the Simulation take its intervals in pieces."""
+
+    def cut_short(self, sim: Simulation) -> None:
+        """Called when the interval was cut short at ``sim.step`` (no record is sampled)."""
+
 
 class Simulation:
     """A scene advanced in output intervals of ``interval_steps`` time steps up to step
     ``stop_step`` (a whole number of intervals), starting at step ``step`` (0, or where
-    a resumed run stopped).
+    a resumed run stopped, which may be inside an interval: the scene's interval sums
+    then hold that interval's steps so far, and are not reset).
 
     trajectories: a writer that samples the tracked grains inside the compiled loop
     (``advance(sim, n_steps)``); snapshots: a writer of the whole bed every
@@ -52,18 +71,20 @@ class Simulation:
 
     def __init__(self, scene, *, interval_steps: int, stop_step: int, step: int = 0,
                  trajectories=None, snapshots=None, callbacks: Iterable[Callback] = ()):
-        if interval_steps < 1 or stop_step < 0 or stop_step % interval_steps or step % interval_steps:
-            raise ValueError(f"steps {step} and {stop_step} must be whole numbers of intervals of "
-                             f"{interval_steps} >= 1 steps")
+        if interval_steps < 1 or stop_step < 0 or stop_step % interval_steps or not 0 <= step <= stop_step:
+            raise ValueError(f"step {stop_step} must be a whole number of intervals of {interval_steps} >= 1 "
+                             f"steps, and step {step} within it")
         self.scene = scene
         self.interval_steps = int(interval_steps)
         self.stop_step = int(stop_step)
         self.step = int(step)
-        self.sums = IntervalSums(scene)
+        self.sums = IntervalSums(scene, partial=step % interval_steps != 0)
         self.trajectories = trajectories
         self.snapshots = snapshots
         self.callbacks = list(callbacks)
         self.stopping: int | None = None
+        self._looking = [c for c in self.callbacks if type(c).inside is not Callback.inside]
+        self._piece = 1  # steps in the next piece; grows to about PIECE_SECONDS of wall time
 
     @classmethod
     def stretch(cls, scene, n_steps: int, callbacks: Iterable[Callback] = ()) -> Simulation:
@@ -112,18 +133,26 @@ class Simulation:
         for callback in self.callbacks:
             callback.start(self)
         while not self.finished:
-            self._advance_interval()
+            if not self._advance_interval():
+                for callback in self.callbacks:
+                    callback.cut_short(self)
+                return
             record = self.sums.sample()
             for callback in self.callbacks:
                 callback.interval(self, record)
 
-    def _advance_interval(self) -> None:
-        """Take one output interval's steps, stopping for each snapshot on the way."""
-        end = self.step + self.interval_steps
+    def _advance_interval(self) -> bool:
+        """Take the current output interval's remaining steps, stopping for each
+        snapshot on the way (and between pieces, when a callback looks); returns False
+        when a callback cut it short."""
+        end = (self.step // self.interval_steps + 1) * self.interval_steps
         while self.step < end:
             chunk = end - self.step
             if self.snapshots is not None:
                 chunk = min(chunk, self.snapshots.every - self.step % self.snapshots.every)
+            if self._looking:
+                chunk = min(chunk, self._piece)
+            started = time.perf_counter()
             if self.trajectories is not None:
                 self.trajectories.advance(self, chunk)
             else:
@@ -131,3 +160,11 @@ class Simulation:
             self.step += chunk
             if self.snapshots is not None and self.step % self.snapshots.every == 0:
                 self.snapshots.write(self)
+            if self._looking and self.step < end:
+                per_step = (time.perf_counter() - started) / chunk
+                self._piece = max(1, min(10 * self._piece, int(PIECE_SECONDS / max(per_step, 1e-9))))
+                for callback in self._looking:
+                    callback.inside(self)
+                if self.stopping is not None:
+                    return False
+        return True

@@ -188,7 +188,7 @@ def _run_one(config: RunConfig, out_dir: str, runs_dir: str, cwd: str,
     Returns ("done", summary), ("failed", one-line message): a BedsimError is passed
     back as its message, since not every error class survives pickling; or
     ("interrupted", what was kept) after a SIGINT or SIGTERM (the run then stopped at
-    its next output interval with a checkpoint, or was not started).
+    the step under way with a checkpoint, or was not started).
     """
     if interrupt.requested() is not None:
         return "interrupted", "not started"
