@@ -51,16 +51,23 @@ def resume_command(line: str) -> list[str]:
     return command[1:]
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_a_signalled_run_checkpoints_says_how_to_resume_and_resumes_bit_for_bit(
-        workdir: Path, reference_run: Path, signum: int) -> None:
-    process = start(["run", "run.toml", "--out", "cut"], workdir, pause="interval:5")
+def _signal_run_at(pause: str, config: str, workdir: Path, signum: int) -> str:
+    """Run ``config`` into cut/, send ``signum`` at the pause point ``pause``; returns the
+    one line it printed, after checking its exit status and that it was one line."""
+    process = start(["run", config, "--out", "cut"], workdir, pause=pause)
     wait_for_pause(process, workdir)
     send(process, signum)
     stopped = finish(process)
     assert stopped.returncode == EXIT_STATUS[signum], stopped.stderr
     lines = bedsim_lines(stopped.stderr)
     assert len(lines) == 1 and "Traceback" not in stopped.stderr, stopped.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signalled_run_checkpoints_says_how_to_resume_and_resumes_bit_for_bit(
+        workdir: Path, reference_run: Path, signum: int) -> None:
+    lines = [_signal_run_at("interval:5", "run.toml", workdir, signum)]
     name = signal.Signals(signum).name
     assert lines[0].startswith(f"bedsim: interrupted by {name}: run stopped at t = 0.1 s of 0.4 s, "
                                f"checkpoint cut/checkpoint.npz written; resume with: "), lines[0]
@@ -86,18 +93,12 @@ def test_a_signal_inside_an_interval_stops_at_that_step_and_the_resumed_run_is_t
     (workdir / "long.toml").write_text(tiny_run_toml(interval=0.2) + TRACKED)
     whole = run_bedsim(["run", "long.toml", "--out", "whole"], workdir)
     assert whole.returncode == 0, whole.stderr
-    process = start(["run", "long.toml", "--out", "cut"], workdir, pause="piece:1")
-    wait_for_pause(process, workdir)
-    send(process, signum)
-    stopped = finish(process)
-    assert stopped.returncode == EXIT_STATUS[signum], stopped.stderr
-    lines = bedsim_lines(stopped.stderr)
-    assert len(lines) == 1 and lines[0].startswith(
-        f"bedsim: interrupted by {signal.Signals(signum).name}: run stopped at t = 0.002 s of 0.4 s, "
-        "checkpoint cut/checkpoint.npz written; resume with: "), stopped.stderr
+    line = _signal_run_at("piece:1", "long.toml", workdir, signum)
+    assert line.startswith(f"bedsim: interrupted by {signal.Signals(signum).name}: run stopped at t = 0.002 s "
+                           "of 0.4 s, checkpoint cut/checkpoint.npz written; resume with: "), line
     assert read_time_series(workdir / "cut" / "run.nc").sizes["time"] == 0, "no interval ended"
     assert read_time_series(workdir / "cut" / "trajectories.nc").sizes["time"] == 1, "the record at t = 0"
-    resumed = run_bedsim(resume_command(lines[0]), workdir)
+    resumed = run_bedsim(resume_command(line), workdir)
     assert resumed.returncode == 0, resumed.stderr
     assert "resuming cut at t = 0.002 s" in resumed.stderr
     assert_same_run(workdir / "cut", workdir / "whole")
