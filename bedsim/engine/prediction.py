@@ -24,7 +24,12 @@ from bedsim.engine.state import EVENT_CELL, EVENT_NONE, EVENT_PLANE, MOBILE
 
 @kernel
 def predict(g, p, i, now):
-    """Find grain ``i``'s next event after ``now`` (s) and store it in ev_*; i is at ``now``."""
+    """Find grain ``i``'s next event after ``now`` (s) and store it in ev_*; i is at ``now``.
+
+    Of two grains met at the same instant (to the last bit) the lower index is the
+    partner, so the event does not depend on the order in which the cells and their
+    lists are walked. A grain met at the same instant as the plane or a cell wall
+    comes first."""
     geo = g.geometry
     lx, ly = geo[3], geo[4]
     xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
@@ -58,7 +63,8 @@ def predict(g, p, i, now):
                 ry = minimum_image(yj - yi, ly)
                 rz = zj - zi
                 t = contact_time(rx, ry, rz, wx, wy, wz, ri + 0.5 * g.diameter[j], p.approach_epsilon)
-                if now + t < best:
+                # the earliest contact; of contacts at the same instant, the lowest index
+                if now + t < best or (now + t == best and j < partner):
                     best = now + t
                     partner = j
             j = g.nxt[j]
