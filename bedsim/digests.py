@@ -39,11 +39,13 @@ EXPECTED = {
     "heald2004/0.15": "55d457b95336e93a",
     "heald2004/0.5": "3f7129f76a5a0a5d",
     "newton/0.15": "c31a881e8d427d1f",
-    "newton/0.5": "8eeaa7a6da7507f8",
+    "newton/0.5": "40169439c16f9f70",
     "newton/0.3/top": "21bc373901327c2a",
-    "newton/0.3/l4": "630b80ba3e03ec00",
+    "newton/0.3/l4": "d02ca2211d6f5a43",
 }
-"""The digests this engine gives (unchanged since the support fix of the fidelity work)."""
+"""The digests this engine gives: since the tie rule of ``prediction.predict`` (of two
+grains met at the same instant, the lower index is the partner), which changed two of
+them (docs/performance.md: the tie rule)."""
 
 
 def case_configs():
