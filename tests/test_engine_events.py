@@ -135,3 +135,22 @@ def test_a_falling_pile_of_grains_never_overlaps():
     assert np.all(g.pos[:, 2] >= 0.0)
     assert np.all(g.state == STATIC) or np.sum(g.state == MOBILE) < n
 
+
+
+@pytest.mark.parametrize("lower", ["below", "above"])
+def test_of_two_grains_met_at_the_same_instant_the_lower_index_is_the_partner(lower):
+    # a grain moving along x meets two static grains placed mirror-wise about its line,
+    # at the same instant to the last bit (every coordinate a multiple of 2**-10 m);
+    # swapping the two swaps the cells their lists are walked in, and either way the
+    # partner is the lower index (prediction.predict)
+    from bedsim.engine.prediction import predict
+
+    unit = 2.0**-10  # m
+    y = 20 * unit
+    offsets = (-3 * unit, 3 * unit) if lower == "below" else (3 * unit, -3 * unit)
+    g = scene([(20 * unit, y + offsets[0], y), (20 * unit, y + offsets[1], y), (17 * unit, y, y)],
+              [4 * unit] * 3, [False, False, True])
+    g.vel[2, 0] = 1.0
+    predict(g, physics(), 2, 0.0)
+    assert g.ev_partner[2] == 0
+    assert g.ev_time[2] == pytest.approx((3 - 7**0.5) * unit, rel=1e-9)  # contact at dx = sqrt(4**2 - 3**2) units
