@@ -15,6 +15,8 @@ from bedsim.engine.state import (
     Counter,
     Grains,
     Momentum,
+    PHYSICS_FIELDS,
+    Physics,
 )
 from bedsim.engine.surface_flow import FLOW_FIELDS, Accumulator, SurfaceFlow, make_surface_flow
 from bedsim.engine.transport import TrackColumn
@@ -25,11 +27,11 @@ from bedsim.run.checkpoint import load_checkpoint, save_checkpoint
 from bedsim.run.diagnostics import LOSS_VARIABLES
 from bedsim.run.writers import TRACK_COLUMNS
 
-from engine_helpers import scene
+from engine_helpers import physics, scene
 
 pytestmark = pytest.mark.contract
 
-DECLARED = ((Grains, GRAIN_FIELDS), (SurfaceFlow, FLOW_FIELDS))
+DECLARED = ((Grains, GRAIN_FIELDS), (SurfaceFlow, FLOW_FIELDS), (Physics, PHYSICS_FIELDS))
 IDENTITY = {"config_hash": "test"}
 
 
@@ -42,7 +44,7 @@ def _state(n=5):
     return grains, flow
 
 
-@pytest.mark.parametrize("state_type, fields", DECLARED, ids=["grains", "flow"])
+@pytest.mark.parametrize("state_type, fields", DECLARED, ids=["grains", "flow", "physics"])
 def test_the_named_tuple_is_its_declaration(state_type, fields):
     assert state_type._fields == tuple(field.name for field in fields)
     for field in fields:
@@ -52,7 +54,7 @@ def test_the_named_tuple_is_its_declaration(state_type, fields):
 def test_a_fresh_state_holds_what_is_declared():
     grains, flow = _state()
     sizes = {"n": 5, "cells": grains.head.size}
-    for state, fields in ((grains, GRAIN_FIELDS), (flow, FLOW_FIELDS)):
+    for state, fields in ((grains, GRAIN_FIELDS), (flow, FLOW_FIELDS), (physics(), PHYSICS_FIELDS)):
         for field in fields:
             value = getattr(state, field.name)
             if not field.is_array:

@@ -139,33 +139,37 @@ state holds (``make_grains`` computes the rest) and what a checkpoint keeps."""
 Grains = namedtuple("Grains", [field.name for field in GRAIN_FIELDS])
 """The grain engine's state: the arrays of ``GRAIN_FIELDS``, mutated in place."""
 
-Physics = namedtuple(
-    "Physics",
-    [
-        "time_step",  # dt (s)
-        "restitution",  # Rn (1)
-        "collision_model",  # MODEL_* code
-        "plastic_speed",  # approach speed below which a contact is plastic, and the speed
-        # below which a held grain deposits: the rest speed (m/s)
-        "contact_gap",  # surface gap counted as touching in a resting contact (m)
-        "contact_gap_relative",  # cap on that gap, relative to the pair's sum of radii (1)
-        "hold_tolerance",  # relative residual accepted by the hold test (1)
-        "viscosity",  # nu (m^2/s)
-        "inertia",  # s + Cm (1)
-        "relative_density",  # s (1)
-        "buoyancy",  # float64 (3,) (s - 1) g / (s + Cm) (m/s^2)
-        "drag_law",  # DRAG_* code
-        "exposure_scales_drag",  # the exposure E scales the drag (eq. 2.1 as printed), not the fluid velocity
-        "capture_on_plane",  # settling: a grain reaching z = 0 stays there
-        "partial_jams",  # a slow group's members stuck for STUCK_WINDOWS windows rest on their own
-        "max_events",  # events per grain per step before the grain is halted for the step
-        "window_steps",  # steps in a rule window of the jam rule, about rest_time (1)
-        "approach_epsilon",  # approach speed of touching grains taken as zero (m/s)
-        "impact_threshold",  # speed above which a struck surface grain is dislodged; inf: never (m/s)
-        "momentum_scale",  # (s + Cm) / s: momentum with added mass per unit grain momentum (1)
-        "features",  # engine.features.GrainSwitches: the grain engine's processes compiled in
-    ],
+PHYSICS_FIELDS = (
+    Field("time_step", float, None, "s", "the step dt"),
+    Field("restitution", float, None, "1", "restitution coefficient Rn"),
+    Field("collision_model", int, None, "1", "contacts.MODEL_* code"),
+    Field("plastic_speed", float, None, "m s-1", "approach speed below which a contact is plastic, and "
+          "the speed below which a held grain deposits: the rest speed"),
+    Field("contact_gap", float, None, "m", "surface gap counted as touching in a resting contact"),
+    Field("contact_gap_relative", float, None, "1", "cap on that gap, relative to the pair's sum of radii"),
+    Field("hold_tolerance", float, None, "1", "relative residual accepted by the hold test"),
+    Field("viscosity", float, None, "m2 s-1", "kinematic viscosity nu"),
+    Field("inertia", float, None, "1", "s + Cm"),
+    Field("relative_density", float, None, "1", "s"),
+    Field("buoyancy", np.float64, (3,), "m s-2", "reduced gravity (s - 1) g / (s + Cm), downward"),
+    Field("drag_law", int, None, "1", "drag.DRAG_* code"),
+    Field("exposure_scales_drag", bool, None, "1",
+          "the exposure E scales the drag (eq. 2.1 as printed), not the fluid velocity"),
+    Field("capture_on_plane", bool, None, "1", "settling: a grain reaching z = 0 stays there"),
+    Field("partial_jams", bool, None, "1", "a slow group's members stuck for STUCK_WINDOWS windows rest on their own"),
+    Field("max_events", int, None, "1", "events per grain per step before the grain is halted for the step"),
+    Field("window_steps", int, None, "1", "steps in a rule window of the jam rule, about rest_time"),
+    Field("approach_epsilon", float, None, "m s-1", "approach speed of touching grains taken as zero"),
+    Field("impact_threshold", float, None, "m s-1",
+          "speed above which a struck surface grain is dislodged; inf: never"),
+    Field("momentum_scale", float, None, "1", "(s + Cm) / s: momentum with added mass per unit grain momentum"),
+    Field("features", None, None, "1", "engine.features.GrainSwitches: the grain engine's processes compiled in"),
 )
+"""The grain engine's physical and numerical parameters, one declaration each
+(``engine.fields``); ``make_physics`` computes them."""
+
+Physics = namedtuple("Physics", [field.name for field in PHYSICS_FIELDS])
+"""The parameters of ``PHYSICS_FIELDS``, read by every kernel."""
 
 
 def make_physics(
@@ -247,29 +251,29 @@ def make_physics(
     epsilon = APPROACH_EPSILON_FACTOR * g_eff * contact_time
     if smallest_diameter is not None:
         epsilon = min(epsilon, OVERLAP_PER_STEP * smallest_diameter / time_step)
-    return Physics(
-        time_step=float(time_step),
-        restitution=float(restitution),
-        collision_model=int(collision_model),
-        plastic_speed=float(plastic),
-        contact_gap=float(g_eff * contact_time**2),
-        contact_gap_relative=float(contact_gap_relative),
-        hold_tolerance=float(hold_tolerance),
-        viscosity=float(viscosity),
-        inertia=float(inertia),
-        relative_density=float(s),
-        buoyancy=np.array([0.0, 0.0, -g_eff]),
-        drag_law=int(drag_law),
-        exposure_scales_drag=bool(exposure_scales_drag),
-        capture_on_plane=bool(capture_on_plane),
-        partial_jams=bool(partial_jams),
-        max_events=int(max_events),
-        window_steps=int(window_steps),
-        approach_epsilon=float(max(epsilon, 1e-12)),
-        impact_threshold=float(impact_threshold),
-        momentum_scale=float(inertia / s),
+    return build_state(Physics, PHYSICS_FIELDS, {}, dict(
+        time_step=time_step,
+        restitution=restitution,
+        collision_model=collision_model,
+        plastic_speed=plastic,
+        contact_gap=g_eff * contact_time**2,
+        contact_gap_relative=contact_gap_relative,
+        hold_tolerance=hold_tolerance,
+        viscosity=viscosity,
+        inertia=inertia,
+        relative_density=s,
+        buoyancy=[0.0, 0.0, -g_eff],
+        drag_law=drag_law,
+        exposure_scales_drag=exposure_scales_drag,
+        capture_on_plane=capture_on_plane,
+        partial_jams=partial_jams,
+        max_events=max_events,
+        window_steps=window_steps,
+        approach_epsilon=max(epsilon, 1e-12),
+        impact_threshold=impact_threshold,
+        momentum_scale=inertia / s,
         features=grain_switches(features),
-    )
+    ))
 
 
 def reduced_gravity(grain_density, fluid_density, added_mass=0.5, gravity=STANDARD_GRAVITY):
