@@ -731,9 +731,9 @@ def _approaches(g, first, second, normal, count):
     return np.array(out)
 
 
-@pytest.mark.parametrize("static_floor", [False, True])
-def test_solve_contacts_leaves_no_contact_approaching_gains_no_energy_and_keeps_momentum(rng, static_floor):
-    g, p, moving = _touching_block(rng, static_floor)
+def _slow_contacts(g, p, moving):
+    """The slow touching contacts of the grains ``moving``, listed as the solve before the
+    drift lists them: (first, second, normal, count)."""
     cap = moving.size * (MAX_CONTACTS + 1)
     first, second = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
     normal = np.empty((cap, 3))
@@ -742,6 +742,13 @@ def test_solve_contacts_leaves_no_contact_approaching_gains_no_energy_and_keeps_
     for i in moving:
         count = list_contacts_of(g, p, i, g.scratch_flags, first, second, normal, count)
     g.scratch_flags[:] = False
+    return first, second, normal, count
+
+
+@pytest.mark.parametrize("static_floor", [False, True])
+def test_solve_contacts_leaves_no_contact_approaching_gains_no_energy_and_keeps_momentum(rng, static_floor):
+    g, p, moving = _touching_block(rng, static_floor)
+    first, second, normal, count = _slow_contacts(g, p, moving)
     pairs = {tuple(sorted((int(a), int(b)))) for a, b in zip(first[:count], second[:count])}
     assert len(pairs) == count, "a pair is listed once"
     assert count == 12 + 12 + 9 + (9 if static_floor else 0)  # the 3 x 3 x 2 block's bonds, the floor's
@@ -762,9 +769,13 @@ def test_solve_contacts_leaves_no_contact_approaching_gains_no_energy_and_keeps_
 
 def test_resolve_enduring_contacts_solves_the_slow_contacts_and_leaves_an_impact_to_the_events(rng):
     g, p, moving = _touching_block(rng, True)
+    first, second, normal, count = _slow_contacts(g, p, moving)
+    assert np.any(_approaches(g, first, second, normal, count) < 0)
+    energy = kinetic_energy(g, moving, moving.size)
     solved = resolve_enduring_contacts(g, p)
-    assert solved == 12 + 12 + 9 + 9 and not g.scratch_flags.any()
-    assert g.counters[Counter.ENERGY_GAINS] == 0
+    assert solved == count == 12 + 12 + 9 + 9 and not g.scratch_flags.any()
+    assert np.all(_approaches(g, first, second, normal, count) >= -p.approach_epsilon)
+    assert kinetic_energy(g, moving, moving.size) <= energy and g.counters[Counter.ENERGY_GAINS] == 0
     # an impact: two touching grains closing faster than the plastic speed keep their velocities
     d = 0.004
     g = scene([(0.02, 0.02, 0.02), (0.02 + d, 0.02, 0.02)], [d, d], [True, True])
@@ -782,12 +793,17 @@ def test_gather_group_finds_the_touching_component_within_the_speed_limit(rng):
     g.vel[4] = (0.5, 0.0, 0.0)
     members = np.empty(16, dtype=np.int64)
     flags = np.zeros(6, dtype=bool)
-    size = gather_group(g, p, 1, 0.0, members, flags, 0.01**2)
+    start = g.pos.copy()
+    size = gather_group(g, p, 1, 1e-4, members, flags, 0.01**2)
     assert sorted(members[:size].tolist()) == [0, 1, 2, 3] and members[0] == 1
     assert flags.tolist() == [True] * 4 + [False, False]
+    # the members, and only they, are moved to the time of the contact
+    assert g.t_local.tolist() == [1e-4] * 4 + [0.0, 0.0]
+    assert g.pos[:4] == pytest.approx(start[:4] + 1e-4 * g.vel[:4], rel=1e-15)
+    assert np.array_equal(g.pos[4:], start[4:])
     flags[:] = False
-    size = gather_group(g, p, 1, 0.0, members, flags, np.inf)
-    assert sorted(members[:size].tolist()) == [0, 1, 2, 3, 4]
+    size = gather_group(g, p, 1, 1e-4, members, flags, np.inf)
+    assert sorted(members[:size].tolist()) == [0, 1, 2, 3, 4]  # 4 still touches 3 at that time
 
 
 def test_solve_group_and_plastic_group_stop_the_approach_within_a_group():
