@@ -5,6 +5,7 @@ agree with their declarations."""
 import numpy as np
 import pytest
 
+from bedsim.engine.cells import Geometry
 from bedsim.engine.fields import Slot, build_state, checkpointed
 from bedsim.engine.state import (
     COUNTER_NAMES,
@@ -80,7 +81,7 @@ def test_a_state_is_built_only_from_its_declared_arrays():
         build_state(Grains, GRAIN_FIELDS, sizes, {**given, "pos": grains.pos[:, :2]})
 
 
-@pytest.mark.parametrize("slots", [Counter, Momentum, Accumulator, TrackColumn])
+@pytest.mark.parametrize("slots", [Counter, Momentum, Accumulator, TrackColumn, Geometry])
 def test_each_slot_has_an_index_units_and_a_meaning(slots):
     assert issubclass(slots, Slot)
     assert [int(member) for member in slots] == list(range(len(slots)))
@@ -93,6 +94,10 @@ def test_the_fixed_length_arrays_have_one_entry_per_slot():
     assert grains.counters.size == N_COUNTERS == len(Counter) == len(COUNTER_NAMES)
     assert grains.momentum.size == N_MOMENTUM == len(Momentum)
     assert flow.acc.size == len(Accumulator)
+    assert grains.geometry.size == len(Geometry)
+    lx, ly = grains.geometry[Geometry.LX], grains.geometry[Geometry.LY]
+    assert grains.geometry[Geometry.HX] * grains.dims[0] == pytest.approx(lx, rel=1e-15)
+    assert grains.geometry[Geometry.HY] * grains.dims[1] == pytest.approx(ly, rel=1e-15)
 
 
 def test_the_loss_parts_are_every_momentum_slot_but_the_supply_and_each_a_stored_variable():

@@ -7,8 +7,8 @@ down and the top layer up without limit, so every grain has a cell. Two grains c
 touch only if their cells are neighbours, which makes the 27-cell scan exact.
 
 Arrays: head int64 (ncx*ncy*ncz,) first grain of each cell or -1; nxt, prv int64 (n,)
-links; cell int64 (n,) the cell of each grain or -1. geometry float64 (5,):
-hx, hy, hz, Lx, Ly (m); dims int64 (3,): ncx, ncy, ncz.
+links; cell int64 (n,) the cell of each grain or -1. geometry float64 (5,), by
+``Geometry``: hx, hy, hz, Lx, Ly (m); dims int64 (3,): ncx, ncy, ncz.
 """
 
 from __future__ import annotations
@@ -17,7 +17,18 @@ import math
 
 import numpy as np
 
+from bedsim.engine.fields import Slot
 from bedsim.engine.jit import kernel
+
+
+class Geometry(Slot):
+    """The entries of the grid's geometry array (``Grains.geometry``)."""
+
+    HX = 0, "m", "cell edge along x, Lx / ncx"
+    HY = 1, "m", "cell edge along y, Ly / ncy"
+    HZ = 2, "m", "cell height (the smallest admissible edge, at least d_max)"
+    LX = 3, "m", "domain length along x (periodic)"
+    LY = 4, "m", "domain length along y (periodic)"
 
 
 def make_grid(length_x, length_y, cell_size, height, n_grains):
@@ -32,7 +43,9 @@ def make_grid(length_x, length_y, cell_size, height, n_grains):
     if ncx < 3 or ncy < 3:
         raise ValueError("the domain must be at least 3 cell sizes long and wide")
     ncz = max(3, int(math.ceil(height / cell_size)) + 1)
-    geometry = np.array([length_x / ncx, length_y / ncy, cell_size, length_x, length_y])
+    geometry = np.empty(len(Geometry))
+    geometry[Geometry.HX], geometry[Geometry.HY], geometry[Geometry.HZ] = length_x / ncx, length_y / ncy, cell_size
+    geometry[Geometry.LX], geometry[Geometry.LY] = length_x, length_y
     dims = np.array([ncx, ncy, ncz], dtype=np.int64)
     head = np.full(ncx * ncy * ncz, -1, dtype=np.int64)
     nxt = np.full(n_grains, -1, dtype=np.int64)
@@ -45,9 +58,9 @@ def make_grid(length_x, length_y, cell_size, height, n_grains):
 def cell_of_position(x, y, z, geometry, dims):
     """Cell index of a point (m); x and y are wrapped into the periodic domain."""
     ncx, ncy, ncz = dims[0], dims[1], dims[2]
-    ix = int(math.floor(x / geometry[0])) % ncx
-    iy = int(math.floor(y / geometry[1])) % ncy
-    iz = int(math.floor(z / geometry[2]))
+    ix = int(math.floor(x / geometry[Geometry.HX])) % ncx
+    iy = int(math.floor(y / geometry[Geometry.HY])) % ncy
+    iz = int(math.floor(z / geometry[Geometry.HZ]))
     if iz < 0:
         iz = 0
     if iz > ncz - 1:
@@ -133,8 +146,8 @@ def wake_strip(c, y, z, geometry, dims, behind, ahead, out):
     """
     ncx, ncy, ncz = dims[0], dims[1], dims[2]
     ix, iy, iz = cell_coordinates(c, dims)
-    side_y = 1 if y - iy * geometry[1] >= 0.5 * geometry[1] else -1
-    side_z = 1 if z - iz * geometry[2] >= 0.5 * geometry[2] else -1
+    side_y = 1 if y - iy * geometry[Geometry.HY] >= 0.5 * geometry[Geometry.HY] else -1
+    side_z = 1 if z - iz * geometry[Geometry.HZ] >= 0.5 * geometry[Geometry.HZ] else -1
     span = behind + ahead + 1
     if span > ncx:
         span = ncx
@@ -177,7 +190,7 @@ def pairs_within(pos, radius, active, head, nxt, cell, geometry, dims, gap):
 
     pos float64 (n, 3) (m), radius float64 (n,) (m). Returns int64 (k, 2); periodic in x, y.
     """
-    lx, ly = geometry[3], geometry[4]
+    lx, ly = geometry[Geometry.LX], geometry[Geometry.LY]
     out = np.empty((16, 2), dtype=np.int64)
     k = 0
     nb = np.empty(27, dtype=np.int64)

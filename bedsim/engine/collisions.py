@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from bedsim.engine.cells import Geometry
 from bedsim.engine.contacts import (
     ENERGY_TOLERANCE,
     collide_mobile_pair,
@@ -80,7 +81,7 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     if un <= p.plastic_speed:
         return False
     normals = np.empty((3, 3))
-    m = support_normals(g.pos, g.supports, j, g.geometry[3], g.geometry[4], normals)
+    m = support_normals(g.pos, g.supports, j, g.geometry[Geometry.LX], g.geometry[Geometry.LY], normals)
     n = np.empty(3)
     n[0] = nx
     n[1] = ny
@@ -121,8 +122,8 @@ def collide_moving(g, p, i, j, t):
     the caller applies the event cap to j and predicts its next event.
     """
     drift_to(g, j, t)
-    rx = minimum_image(g.pos[j, 0] - g.pos[i, 0], g.geometry[3])
-    ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[4])
+    rx = minimum_image(g.pos[j, 0] - g.pos[i, 0], g.geometry[Geometry.LX])
+    ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[Geometry.LY])
     rz = g.pos[j, 2] - g.pos[i, 2]
     dist = math.sqrt(rx * rx + ry * ry + rz * rz)
     n = np.empty(3)
@@ -155,8 +156,8 @@ def collide_static(g, p, i, j, t):
     """Moving grain ``i`` meets static grain ``j`` at ``t`` (s): j is dislodged by the
     blow (``strike_surface_grain``) or i rebounds or comes to rest on the bed
     (``hit_obstacle``). Returns True when i deposited."""
-    rx = minimum_image(g.pos[j, 0] - g.pos[i, 0], g.geometry[3])
-    ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[4])
+    rx = minimum_image(g.pos[j, 0] - g.pos[i, 0], g.geometry[Geometry.LX])
+    ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[Geometry.LY])
     rz = g.pos[j, 2] - g.pos[i, 2]
     dist = math.sqrt(rx * rx + ry * ry + rz * rz)
     g.counters[Counter.STATIC_COLLISIONS] += 1

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from bedsim.engine.cells import neighbour_cells
+from bedsim.engine.cells import Geometry, neighbour_cells
 from bedsim.engine.contacts import MAX_CONTACTS, is_held, project_to_contacts
 from bedsim.engine.drag import resting_drag_push
 from bedsim.engine.enduring import plastic_group
@@ -49,8 +49,8 @@ def touching_contacts(g, p, i, members, normals, owners):
         j = g.head[nb[q]]
         while j >= 0:
             if j != i and (g.state[j] == STATIC or members[j]) and m < MAX_CONTACTS:
-                rx = minimum_image(xi - g.pos[j, 0], geo[3])
-                ry = minimum_image(yi - g.pos[j, 1], geo[4])
+                rx = minimum_image(xi - g.pos[j, 0], geo[Geometry.LX])
+                ry = minimum_image(yi - g.pos[j, 1], geo[Geometry.LY])
                 rz = zi - g.pos[j, 2]
                 dist = math.sqrt(rx * rx + ry * ry + rz * rz)
                 sigma = ri + 0.5 * g.diameter[j]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bedsim.engine.cells import Geometry
 from bedsim.engine.collisions import collide_moving, collide_static, hit_obstacle
 from bedsim.engine.deposition import deposit_during_drift
 from bedsim.engine.event_queue import queue_clear, queue_top
@@ -127,8 +128,8 @@ def drift(g, p, duration):
             g.t_local[i] = 0.0
             note_events(g, i)
             if window_end:
-                dx = minimum_image(g.pos[i, 0] - g.drift_start[i, 0], g.geometry[3])
-                dy = minimum_image(g.pos[i, 1] - g.drift_start[i, 1], g.geometry[4])
+                dx = minimum_image(g.pos[i, 0] - g.drift_start[i, 0], g.geometry[Geometry.LX])
+                dy = minimum_image(g.pos[i, 1] - g.drift_start[i, 1], g.geometry[Geometry.LY])
                 dz = g.pos[i, 2] - g.drift_start[i, 2]
                 still = dx * dx + dy * dy + dz * dz < (STUCK_MOTION * g.diameter[i]) ** 2
                 halted = max(g.events_in_step[i], g.events_peak[i]) > p.max_events

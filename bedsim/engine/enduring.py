@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from bedsim.engine.cells import neighbour_cells
+from bedsim.engine.cells import Geometry, neighbour_cells
 from bedsim.engine.contacts import ENERGY_TOLERANCE, MAX_CONTACTS
 from bedsim.engine.geometry import drift_to, minimum_image
 from bedsim.engine.jit import kernel
@@ -76,7 +76,7 @@ def list_contacts_of(g, p, i, flags, first, second, normal, count):
     i to it. (The scan is ``touching_contacts``'s own, written out: it skips a pair
     listed from its other grain before any arithmetic, the step's costliest loop.)
     """
-    lx, ly = g.geometry[3], g.geometry[4]
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     nb = np.empty(27, dtype=np.int64)
     xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
     ri = 0.5 * g.diameter[i]
@@ -214,7 +214,7 @@ def gather_group(g, p, seed, t, members, flags, speed_limit2):
     time ``t`` (s) into ``members``, ``seed`` first, and flagged in ``flags`` (bool (n,)),
     which the caller clears. Touching: a surface gap within
     min(p.contact_gap, p.contact_gap_relative * sum of radii). Returns how many."""
-    lx, ly = g.geometry[3], g.geometry[4]
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     nb = np.empty(27, dtype=np.int64)
     drift_to(g, seed, t)
     members[0] = seed

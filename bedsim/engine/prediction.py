@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bedsim.engine.cells import cell_coordinates, cell_insert, cell_remove, neighbour_cells
+from bedsim.engine.cells import Geometry, cell_coordinates, cell_insert, cell_remove, neighbour_cells
 from bedsim.engine.event_queue import queue_set
 from bedsim.engine.geometry import drift_to, contact_time, minimum_image
 from bedsim.engine.jit import kernel
@@ -31,7 +31,7 @@ def predict(g, p, i, now):
     lists are walked. A grain met at the same instant as the plane or a cell wall
     comes first."""
     geo = g.geometry
-    lx, ly = geo[3], geo[4]
+    lx, ly = geo[Geometry.LX], geo[Geometry.LY]
     xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
     ux, uy, uz = g.vel[i, 0], g.vel[i, 1], g.vel[i, 2]
     ri = 0.5 * g.diameter[i]
@@ -79,27 +79,27 @@ def predict(g, p, i, now):
     ncz = g.dims[2]
     ix, iy, iz = cell_coordinates(c, g.dims)
     if ux > 0.0:
-        t = max(((ix + 1) * geo[0] - xi) / ux, 0.0)
+        t = max(((ix + 1) * geo[Geometry.HX] - xi) / ux, 0.0)
         if now + t < best:
             best, partner, axis = now + t, EVENT_CELL, 1
     elif ux < 0.0:
-        t = max((xi - ix * geo[0]) / -ux, 0.0)
+        t = max((xi - ix * geo[Geometry.HX]) / -ux, 0.0)
         if now + t < best:
             best, partner, axis = now + t, EVENT_CELL, 0
     if uy > 0.0:
-        t = max(((iy + 1) * geo[1] - yi) / uy, 0.0)
+        t = max(((iy + 1) * geo[Geometry.HY] - yi) / uy, 0.0)
         if now + t < best:
             best, partner, axis = now + t, EVENT_CELL, 3
     elif uy < 0.0:
-        t = max((yi - iy * geo[1]) / -uy, 0.0)
+        t = max((yi - iy * geo[Geometry.HY]) / -uy, 0.0)
         if now + t < best:
             best, partner, axis = now + t, EVENT_CELL, 2
     if uz > 0.0 and iz < ncz - 1:
-        t = max(((iz + 1) * geo[2] - zi) / uz, 0.0)
+        t = max(((iz + 1) * geo[Geometry.HZ] - zi) / uz, 0.0)
         if now + t < best:
             best, partner, axis = now + t, EVENT_CELL, 5
     elif uz < 0.0 and iz > 0:
-        t = max((zi - iz * geo[2]) / -uz, 0.0)
+        t = max((zi - iz * geo[Geometry.HZ]) / -uz, 0.0)
         if now + t < best:
             best, partner, axis = now + t, EVENT_CELL, 4
     g.ev_time[i] = best
@@ -146,28 +146,28 @@ def cross_cell(g, i):
     axis = g.ev_axis[i]
     if axis == 1:
         ix += 1
-        g.pos[i, 0] = ix * geo[0]
+        g.pos[i, 0] = ix * geo[Geometry.HX]
         if ix == ncx:
             ix = 0
             g.pos[i, 0] = 0.0
     elif axis == 0:
-        g.pos[i, 0] = ix * geo[0]
+        g.pos[i, 0] = ix * geo[Geometry.HX]
         ix -= 1
         if ix < 0:
             ix = ncx - 1
-            g.pos[i, 0] = geo[3]
+            g.pos[i, 0] = geo[Geometry.LX]
     elif axis == 3:
         iy += 1
-        g.pos[i, 1] = iy * geo[1]
+        g.pos[i, 1] = iy * geo[Geometry.HY]
         if iy == ncy:
             iy = 0
             g.pos[i, 1] = 0.0
     elif axis == 2:
-        g.pos[i, 1] = iy * geo[1]
+        g.pos[i, 1] = iy * geo[Geometry.HY]
         iy -= 1
         if iy < 0:
             iy = ncy - 1
-            g.pos[i, 1] = geo[4]
+            g.pos[i, 1] = geo[Geometry.LY]
     elif axis == 5:
         iz += 1
     else:

@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from bedsim.codes import MOBILE
-from bedsim.engine.cells import cell_coordinates, streamwise_cells, wake_strip
+from bedsim.engine.cells import Geometry, cell_coordinates, streamwise_cells, wake_strip
 from bedsim.engine.geometry import minimum_image, periodic_offset
 from bedsim.engine.jit import kernel
 from bedsim.engine.surface import flag
@@ -57,8 +57,8 @@ def exposure_at(pos, diameter, in_play, head, nxt, cell, geometry, dims, target,
     """
     if shelter_length <= 0.0:
         return 1.0
-    lx, ly = geometry[3], geometry[4]
-    reach = int(math.ceil(shelter_length * d_max / geometry[0]))
+    lx, ly = geometry[Geometry.LX], geometry[Geometry.LY]
+    reach = int(math.ceil(shelter_length * d_max / geometry[Geometry.HX]))
     cells = np.empty(4 * (reach + 1), dtype=np.int64)
     xp, yp = pos[target, 0], pos[target, 1]
     zp = pos[target, 2] + height * 0.5 * diameter[target]
@@ -66,7 +66,7 @@ def exposure_at(pos, diameter, in_play, head, nxt, cell, geometry, dims, target,
     if height != 0.0:
         # the cell column of the raised point (at most one cell above the centre's)
         ix, iy, iz = cell_coordinates(c, dims)
-        iz = min(max(int(zp / geometry[2]), 0), dims[2] - 1)
+        iz = min(max(int(zp / geometry[Geometry.HZ]), 0), dims[2] - 1)
         c = (iz * dims[1] + iy) * dims[0] + ix
     m = wake_strip(c, yp, zp, geometry, dims, reach, 0, cells)
     exposure = 1.0
@@ -112,9 +112,9 @@ def mark_wake(g, f, source):
     if f.shelter_length <= 0.0:
         return
     d = g.diameter[source]
-    reach = int(math.ceil(f.shelter_length * d / g.geometry[0]))
+    reach = int(math.ceil(f.shelter_length * d / g.geometry[Geometry.HX]))
     cells = np.empty(9 * (reach + 1), dtype=np.int64)
-    lx, ly = g.geometry[3], g.geometry[4]
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     xs, ys, zs = g.pos[source, 0], g.pos[source, 1], g.pos[source, 2]
     lift = 0.5 * f.exposure_height
     if lift == 0.0:

@@ -17,7 +17,7 @@ import numpy as np
 # the state and support codes, re-exported here for the kernels
 from bedsim.codes import MAX_SUPPORTS, MOBILE, NO_SUPPORT, PLANE, STATIC  # noqa: F401
 from bedsim.codes import STANDARD_GRAVITY, carried_counts
-from bedsim.engine.cells import fill_grid, make_grid
+from bedsim.engine.cells import Geometry, fill_grid, make_grid
 from bedsim.engine.features import EVERYTHING, grain_switches
 from bedsim.engine.fields import CELL, GRAIN, Field, Slot, build_state
 
@@ -115,7 +115,7 @@ GRAIN_FIELDS = (
     Field("nxt", _I8, (GRAIN,), "1", "cell grid: next grain in the grain's cell, -1 at the end"),
     Field("prv", _I8, (GRAIN,), "1", "cell grid: previous grain in the grain's cell, -1 at the start"),
     Field("cell", _I8, (GRAIN,), "1", "cell grid: the grain's cell, -1 when not in the grid"),
-    Field("geometry", _F8, (5,), "m", "cell edges hx, hy, hz and domain lengths Lx, Ly"),
+    Field("geometry", _F8, (len(Geometry),), "m", "cell edges hx, hy, hz and domain lengths Lx, Ly, by Geometry"),
     Field("dims", _I8, (3,), "1", "cells along x, y and z: ncx, ncy, ncz"),
     Field("exposure", _F8, (GRAIN,), "1", "flow exposure E in [0, 1]", 1.0),
     Field("layer_velocity", _F8, (1,), "m s-1", "saltation-layer fluid velocity U_s", 0.0),

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bedsim.engine.cells import cell_insert, cell_of_position, neighbour_cells
+from bedsim.engine.cells import Geometry, cell_insert, cell_of_position, neighbour_cells
 from bedsim.engine.drag import drag_inertia, exposed_flow, kick_velocity
 from bedsim.engine.drift import drift
 from bedsim.engine.enduring import resolve_enduring_contacts
@@ -77,7 +77,7 @@ def release(g, first, candidates, n_wanted):
     overlap a grain in play is skipped. Released grains become MOBILE and enter the
     grid. Returns (grains released, candidates used).
     """
-    lx, ly = g.geometry[3], g.geometry[4]
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     nb = np.empty(27, dtype=np.int64)
     placed = 0
     c_used = 0

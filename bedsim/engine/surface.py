@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from bedsim.engine.cells import cell_coordinates, streamwise_cells
+from bedsim.engine.cells import Geometry, cell_coordinates, streamwise_cells
 from bedsim.engine.contacts import MAX_CONTACTS, cone_fit, is_held
 from bedsim.engine.deposition import static_contacts
 from bedsim.engine.geometry import minimum_image
@@ -124,7 +124,7 @@ def flag_downstream(g, f, c):
     """Flag for a new exposure every grain that grain ``c``'s wake can reach (with
     sheltering): c came, went or began or ceased to cast a wake."""
     if f.features.sheltering is not None and f.shelter_length > 0.0:
-        reach = int(math.ceil(f.shelter_length * g.diameter[c] / g.geometry[0]))
+        reach = int(math.ceil(f.shelter_length * g.diameter[c] / g.geometry[Geometry.HX]))
         cells = np.empty(9 * (reach + 2), dtype=np.int64)
         m = streamwise_cells(g.cell[c], g.dims, 1, reach, cells)
         for q in range(m):
@@ -141,7 +141,7 @@ def covered(g, i):
     A neighbour beside i, even a higher one, does not cover it."""
     ncx, ncy, ncz = g.dims[0], g.dims[1], g.dims[2]
     ix, iy, iz = cell_coordinates(g.cell[i], g.dims)
-    lx, ly = g.geometry[3], g.geometry[4]
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     xi, yi = g.pos[i, 0], g.pos[i, 1]
     top = g.pos[i, 2] + 0.5 * g.diameter[i]
     for jz in range(iz, ncz):

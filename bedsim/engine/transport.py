@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from bedsim.engine.cells import neighbour_cells
+from bedsim.engine.cells import Geometry, neighbour_cells
 from bedsim.engine.deposition import release_static
 from bedsim.engine.drift import drift
 from bedsim.engine.enduring import resolve_enduring_contacts
@@ -270,7 +270,7 @@ def run_transport_steps_tracking(g, p, f, first_step, n_steps, every, tracked, o
     order. Returns how many were recorded.
     """
     rows = 0
-    lx, ly = g.geometry[3], g.geometry[4]
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     for k in range(1, n_steps + 1):
         transport_step(g, p, f)
         if (first_step + k) % every == 0:

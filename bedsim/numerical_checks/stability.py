@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from bedsim.engine.bed_checks import overlapping_pairs
+from bedsim.engine.cells import Geometry
 from bedsim.run.simulation import Callback
 
 __all__ = ["CASES", "StabilityCase", "CaseResult", "run_case", "check_stability", "OVERLAP_LIMIT"]
@@ -137,7 +138,7 @@ def _check_state(scene, failures: list[str], where: str) -> float:
     if not (np.all(np.isfinite(g.pos)) and np.all(np.isfinite(g.vel)) and np.all(np.isfinite(g.exposure))):
         failures.append(f"{where}: NaN or Inf in positions, velocities or exposures")
         return math.inf
-    lx, ly = g.geometry[3], g.geometry[4]
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     if not g.in_play.all():
         failures.append(f"{where}: a grain left play")
     if np.any(g.pos[:, 0] < 0) or np.any(g.pos[:, 0] > lx) or np.any(g.pos[:, 1] < 0) or np.any(g.pos[:, 1] > ly):

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from bedsim.config.io import normalised_toml, spec_hash
+from bedsim.engine.cells import Geometry
 from bedsim.engine.transport import TrackColumn
 from bedsim.output.timeseries import TimeSeriesWriter, truncate_records
 from bedsim.output.variables import (
@@ -83,7 +84,7 @@ def grain_record(scene: Scene, which: np.ndarray, names) -> dict[str, np.ndarray
     """Positions (m), velocities (m/s), diameters (m), states, surface flags and exposures
     of grains ``which`` (int64 indices), the variables ``names`` only."""
     g = scene.grains
-    lx, ly = g.geometry[3], g.geometry[4]
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     columns = {
         "x": np.mod(g.pos[which, 0], lx),
         "y": np.mod(g.pos[which, 1], ly),
@@ -190,15 +191,15 @@ class Outputs:
                     out_dir / "trajectories.nc", TRAJECTORY_VARIABLES,
                     fixed_dims={"tracked": int(scene.tracked.size)},
                     attributes={"tracked_grains": ",".join(str(int(i)) for i in scene.tracked),
-                                "domain_length_x": float(scene.grains.geometry[3]),
-                                "domain_length_y": float(scene.grains.geometry[4])},
+                                "domain_length_x": float(scene.grains.geometry[Geometry.LX]),
+                                "domain_length_y": float(scene.grains.geometry[Geometry.LY])},
                     title="bedsim grain trajectories", command=command)
             if plan.snapshot_steps:
                 made.snapshots = TimeSeriesWriter.create(
                     out_dir / "snapshots.nc", SNAPSHOT_VARIABLES,
                     fixed_dims={"grain": int(scene.grains.diameter.size)},
-                    attributes={"domain_length_x": float(scene.grains.geometry[3]),
-                                "domain_length_y": float(scene.grains.geometry[4])},
+                    attributes={"domain_length_x": float(scene.grains.geometry[Geometry.LX]),
+                                "domain_length_y": float(scene.grains.geometry[Geometry.LY])},
                     title="bedsim bed snapshots", command=command)
         except BaseException:
             made.close()
