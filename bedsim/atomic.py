@@ -16,16 +16,17 @@ from pathlib import Path
 
 from bedsim.pause import pause_point
 
-__all__ = ["atomic_output", "write_text_atomic", "is_leftover", "remove_leftovers"]
+__all__ = ["atomic_output", "write_text_atomic", "temporary_beside", "is_leftover", "remove_leftovers"]
 
 
 _TOKEN_HEX = 12
 """Length of the random part of a temporary name (``secrets.token_hex(6)``)."""
 
 
-def _temporary_beside(target: Path, suffix: str = "") -> Path:
-    """A fresh temporary name beside ``target``: ``.<name>.<random>.tmp<suffix>``."""
-    return target.with_name(f".{target.name}.{secrets.token_hex(_TOKEN_HEX // 2)}.tmp{suffix}")
+def temporary_beside(target: Path, kind: str = "tmp", suffix: str = "") -> Path:
+    """A fresh hidden name beside ``target``: ``.<name>.<random>.<kind><suffix>`` (a file
+    or folder being built is ``tmp``, one being retired ``old``)."""
+    return target.with_name(f".{target.name}.{secrets.token_hex(_TOKEN_HEX // 2)}.{kind}{suffix}")
 
 
 def is_leftover(path: Path, name: str | None = None) -> bool:
@@ -67,7 +68,7 @@ def atomic_output(path: str | os.PathLike[str], *, keep_suffix: bool = False,
     """
     target = Path(path)
     suffix = target.suffix if keep_suffix else ""
-    temporary = _temporary_beside(target, suffix)
+    temporary = temporary_beside(target, suffix=suffix)
     try:
         yield temporary
         _fsync_file(temporary)

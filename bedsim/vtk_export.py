@@ -17,7 +17,6 @@ and renamed into place, so a failed export leaves no half-written folder.
 from __future__ import annotations
 
 import os
-import secrets
 import shutil
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Callable
@@ -25,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bedsim.atomic import temporary_beside
 from bedsim.errors import BedsimError, OutputExistsError
 from bedsim.plot.bed_frames import BedFrames
 
@@ -86,7 +86,7 @@ def export_vtk(frames: BedFrames, out: Path, *, overwrite: bool = False,
     import meshio
 
     check_export_target(out, overwrite)
-    building = out.with_name(f".{out.name}.{secrets.token_hex(6)}.tmp")
+    building = temporary_beside(out)
     building.mkdir()
     try:
         for index in range(frames.count):
@@ -95,7 +95,7 @@ def export_vtk(frames: BedFrames, out: Path, *, overwrite: bool = False,
                 progress(index + 1, frames.count)
         (building / COLLECTION_NAME).write_bytes(_collection(frames))
         if out.exists():
-            retired = out.with_name(f".{out.name}.{secrets.token_hex(6)}.old")
+            retired = temporary_beside(out, "old")
             os.replace(out, retired)
             os.replace(building, out)
             shutil.rmtree(retired, ignore_errors=True)

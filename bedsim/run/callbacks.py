@@ -104,12 +104,16 @@ class StopWhenInterrupted(Callback):
 
     def interval(self, sim, record: dict[str, Any]) -> None:
         """Stop if ``sim.stopping``."""
-        if sim.stopping is not None:
-            raise Interrupted(sim.stopping, self.describe(sim, True))
+        self._stop_if_noticed(sim)
 
     def cut_short(self, sim) -> None:
         """Stop."""
-        self.interval(sim, {})
+        self._stop_if_noticed(sim)
+
+    def _stop_if_noticed(self, sim) -> None:
+        """Raise ``Interrupted`` if ``sim.stopping``."""
+        if sim.stopping is not None:
+            raise Interrupted(sim.stopping, self.describe(sim, True))
 
 
 class ReportProgress(Callback):
@@ -157,10 +161,14 @@ class Checkpoints(Callback):
         """Write a checkpoint when one is due."""
         if sim.finished or (sim.stopping is None and time.perf_counter() - self.last < self.every):
             return
-        self.cut_short(sim)
+        self._write(sim)
 
     def cut_short(self, sim) -> None:
-        """Write a checkpoint at ``sim.step``."""
+        """Write a checkpoint at ``sim.step``, inside its interval."""
+        self._write(sim)
+
+    def _write(self, sim) -> None:
+        """Write the checkpoint of ``sim`` at its step."""
         now = time.perf_counter()
         loop = {"step": sim.step, "wall_time_s": self.clock.elapsed(now)}
         loop.update({"sampler_" + name: value for name, value in sim.sums.saved().items()})

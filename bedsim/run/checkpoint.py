@@ -3,7 +3,8 @@
 A checkpoint holds the engine state that its declarations mark as checkpointed
 (``GRAIN_FIELDS`` and ``FLOW_FIELDS``: every array but the scratch ones, and the flow's
 numbers, which must equal the resumed run's own), the sampler's running tallies and the
-loop's position (intervals done, records written to each output file). It is one ``.npz`` file written to a temporary name and renamed, so
+loop's position (the step reached, records written to each output file). It is one
+``.npz`` file written to a temporary name and renamed, so
 a run killed while writing keeps the previous checkpoint. It also holds a sha256 of
 every array it holds and what wrote it (the config hash, the bedsim version and the
 hash of the engine's source), so a damaged or edited checkpoint, or one of another

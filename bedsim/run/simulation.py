@@ -72,8 +72,8 @@ class Simulation:
     def __init__(self, scene, *, interval_steps: int, stop_step: int, step: int = 0,
                  trajectories=None, snapshots=None, callbacks: Iterable[Callback] = ()):
         if interval_steps < 1 or stop_step < 0 or stop_step % interval_steps or not 0 <= step <= stop_step:
-            raise ValueError(f"step {stop_step} must be a whole number of intervals of {interval_steps} >= 1 "
-                             f"steps, and step {step} within it")
+            raise ValueError(f"the stop step {stop_step} must be a whole number of intervals of "
+                             f"{interval_steps} >= 1 steps, and the start step {step} between 0 and it")
         self.scene = scene
         self.interval_steps = int(interval_steps)
         self.stop_step = int(stop_step)
