@@ -10,7 +10,7 @@ Commands::
 
     bedsim config check FILE      validate FILE, print its normalised TOML
     bedsim config reference       print the markdown table of every config field
-    bedsim settle [CONFIG] [--out PATH] [--overwrite] [--json]
+    bedsim settle [CONFIG] [--out PATH] [--overwrite | --resume] [--checkpoint-every S] [--json]
     bedsim run CONFIG [--out DIR] [--overwrite | --resume] [--json]
                                   run a scene over its stored bed, streaming DIR/run.nc
     bedsim sweep SWEEP [--workers N | --scheduler ADDRESS] [--dry-run] [--json]
@@ -182,6 +182,26 @@ def _report(
         print(path)
 
 
+DEFAULT_CHECKPOINT_EVERY = 60.0
+"""Wall seconds (s) between the checkpoints of a run or a settle, unless told."""
+CheckpointEvery = Annotated[
+    float,
+    typer.Option("--checkpoint-every", min=0.0,
+                 help="Wall seconds between checkpoints; 0: after every output interval (a settle: "
+                      "every compiled call of its steps)."),
+]
+"""The --checkpoint-every option of settle and run."""
+
+
+def _resume_command(words: list[str], checkpoint_every: float) -> str:
+    """The command that resumes the work of ``words`` (a settle or run command line,
+    its output named): ``--resume``, and ``--checkpoint-every`` when not the default."""
+    words = [*words, "--resume"]
+    if checkpoint_every != DEFAULT_CHECKPOINT_EVERY:
+        words += ["--checkpoint-every", f"{checkpoint_every:g}"]
+    return shlex.join(words)
+
+
 SUMMARY_DIAGNOSTICS = ("depth_m", "solid_fraction", "n_surface")
 """Settle diagnostics named in the one-line summary on stderr (all are in the file)."""
 
@@ -224,6 +244,12 @@ def settle(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace an existing --out file.")
     ] = False,
+    resume: Annotated[
+        bool,
+        typer.Option("--resume", help="Continue from the settle checkpoint beside the bed, refusing one that "
+                                      "cannot be (without it such a checkpoint is set aside)."),
+    ] = False,
+    checkpoint_every: CheckpointEvery = DEFAULT_CHECKPOINT_EVERY,
     as_json: Annotated[
         bool,
         typer.Option("--json", help="Print one JSON object (path, bed_hash, diagnostics)."),
@@ -233,15 +259,24 @@ def settle(
 
     Without --out the bed goes to runs/beds/<bed hash>.nc, and a bed already stored there
     for the same [bed] and [fluid] is reused instead of being built again. The settling
-    wall time is stored beside the settle diagnostics as wall_time_s (s).
+    wall time is stored beside the settle diagnostics as wall_time_s (s). A settle
+    checkpoint (.<bed file>.settle.npz beside the bed, every --checkpoint-every wall
+    seconds and on SIGINT or SIGTERM) lets a stopped settle go on where it stopped; it is
+    taken up by settle, run and sweep alike, and removed once the bed is stored.
     """
     from bedsim.run.bedsource import cached_bed, settle_into
 
     settle_config = load_config(config) if config is not None else SettleConfig()
     bed_hash = bed_spec_hash(settle_config)
-    with stops_cleanly(shlex.join(["bedsim", *sys.argv[1:]])), ProgressBar("settling", "grains") as progress:
+    if overwrite and resume:
+        raise BedsimError("--overwrite and --resume exclude each other")
+    command = ["bedsim", "settle"] + ([str(config)] if config is not None else []) + (
+        ["--out", str(out)] if out is not None else [])
+    with (stops_cleanly(_resume_command(command, checkpoint_every)),
+          ProgressBar("settling", "grains") as progress):
         if out is None:
-            stored = cached_bed(settle_config, say=_say, progress=progress)
+            stored = cached_bed(settle_config, say=_say, progress=progress, resume=resume,
+                                checkpoint_every=checkpoint_every)
             target, bed, built = stored.path, stored.arrays, stored.built
             if not built:
                 _say(f"bedsim: bed {bed_hash} is already settled: reusing {target}")
@@ -253,7 +288,8 @@ def settle(
         else:
             target = out
             _check_output_file(target, overwrite)
-            bed, diagnostics = settle_into(settle_config, target, progress)
+            bed, diagnostics = settle_into(settle_config, target, progress, resume=resume,
+                                           checkpoint_every=checkpoint_every, say=_say)
     details = _summary(diagnostics)
     _say(
         f"bedsim: settled {bed.n_grains} grains in {diagnostics['wall_time_s']:.1f} s"
@@ -284,11 +320,7 @@ def run(
         typer.Option("--resume", help="Continue an unfinished run in the folder from its last "
                                       "checkpoint (a finished one is left as it is)."),
     ] = False,
-    checkpoint_every: Annotated[
-        float,
-        typer.Option("--checkpoint-every", min=0.0,
-                     help="Wall seconds between checkpoints; 0: after every output interval."),
-    ] = 60.0,
+    checkpoint_every: CheckpointEvery = DEFAULT_CHECKPOINT_EVERY,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print the summary as one JSON object on stdout.")
     ] = False,
@@ -305,10 +337,8 @@ def run(
 
     run_config = load_config(config, RunConfig)
     folder = out if out is not None else Path("runs") / spec_hash(run_config)
-    resume_command = ["bedsim", "run", str(config), "--out", str(folder), "--resume"]
-    if checkpoint_every != 60.0:
-        resume_command += ["--checkpoint-every", f"{checkpoint_every:g}"]
-    with (stops_cleanly(shlex.join(resume_command)), ProgressBar("running", "intervals") as progress,
+    with (stops_cleanly(_resume_command(["bedsim", "run", str(config), "--out", str(folder)], checkpoint_every)),
+          ProgressBar("running", "intervals") as progress,
           ProgressBar("settling", "grains") as bed_progress):
         try:
             summary = run_scene(run_config, folder, overwrite=overwrite, resume=resume,

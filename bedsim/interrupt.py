@@ -2,12 +2,12 @@
 
 While `stops_cleanly` is active the first SIGINT (Ctrl-C) or SIGTERM (what a batch
 scheduler sends before it kills a job) only sets a flag. The loops look at it where the
-state is whole: a run between two pieces of its steps, inside an output interval or at its
-end (it then writes a checkpoint; ``run.simulation``), a
-settle between two compiled calls of its steps (nothing is stored), a sweep between
-runs. They raise `Interrupted`, and `stops_cleanly` prints one line on stderr, saying
-where the work stopped and the command that resumes it, and exits with 128 + the
-signal number (130 for SIGINT, 143 for SIGTERM). A second signal exits at once, with
+state is whole: a run between two pieces of its steps, inside an output interval or at
+its end (it then writes a checkpoint; ``run.simulation``), a settle between two
+compiled calls of its steps (it writes a settle checkpoint; ``run.settle_checkpoint``),
+a sweep between runs. They raise `Interrupted`, and `stops_cleanly` prints one line on
+stderr, saying where the work stopped and the command that resumes it, and exits with
+128 + the signal number (130 for SIGINT, 143 for SIGTERM). A second signal exits at once, with
 the same status: every file bedsim writes is renamed into place whole or appended and
 synced, so even then no file is left corrupt (at most the intervals since the last
 checkpoint are lost, as after a kill).
@@ -27,8 +27,7 @@ from contextlib import contextmanager
 
 import typer
 
-__all__ = ["Interrupted", "stops_cleanly", "requested", "check", "checking", "on_interrupt",
-           "install_handlers"]
+__all__ = ["Interrupted", "stops_cleanly", "requested", "check", "on_interrupt", "install_handlers"]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 """The signals that ask bedsim to stop cleanly."""
@@ -99,19 +98,6 @@ def check(where: Callable[[], str]) -> None:
     signum = requested()
     if signum is not None:
         raise Interrupted(signum, where())
-
-
-def checking(progress: Callable[[int, int], None] | None, what: str) -> Callable[[int, int], None]:
-    """``progress(done, total)`` that first stops (`Interrupted`) once a signal came;
-    what: the work, e.g. "settling bed abc", for the message."""
-
-    def report(done: int, total: int) -> None:
-        check(lambda: f"{what} stopped with {done} of {total} grains at rest; no bed was stored "
-                      f"(settling starts again from the start)")
-        if progress is not None:
-            progress(done, total)
-
-    return report
 
 
 @contextmanager

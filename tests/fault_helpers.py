@@ -165,3 +165,29 @@ def assert_same_sweep(got: Path, expected: Path) -> None:
     assert sorted(p.name for p in got.iterdir() if p.is_dir()) == runs and len(runs) == 2
     for run_id in runs:
         assert_same_run(got / run_id, expected / run_id)
+
+
+BED_ATTRIBUTES_THAT_DIFFER = ("history", "diagnostic_wall_time_s")
+"""The attributes of a bed file that two settles of one spec may differ in: the command
+line and the wall time."""
+
+
+def bed_contents(path: Path) -> tuple[dict[str, bytes], dict[str, str]]:
+    """Every variable of a bed file as bytes, and every global attribute as text but
+    ``BED_ATTRIBUTES_THAT_DIFFER``."""
+    with netCDF4.Dataset(path) as dataset:
+        dataset.set_auto_maskandscale(False)
+        arrays = {name: np.ascontiguousarray(variable[...]).tobytes() for name, variable in dataset.variables.items()}
+        attributes = {name: str(dataset.getncattr(name)) for name in dataset.ncattrs()
+                      if name not in BED_ATTRIBUTES_THAT_DIFFER}
+    return arrays, attributes
+
+
+def assert_same_bed(got: Path, expected: Path) -> None:
+    """Two bed files hold the same arrays bit for bit and the same attributes (the spec,
+    its hash, every settling diagnostic) but the command line and the wall time."""
+    got_arrays, got_attributes = bed_contents(got)
+    expected_arrays, expected_attributes = bed_contents(expected)
+    assert got_arrays.keys() == expected_arrays.keys()
+    assert [name for name in got_arrays if got_arrays[name] != expected_arrays[name]] == []
+    assert got_attributes == expected_attributes

@@ -1,11 +1,12 @@
 """SIGINT and SIGTERM sent to a real `bedsim` process during settle, run and sweep: it
 finishes the step under way (a run: the piece of steps under way, inside an output
-interval or at its end; a settle: the compiled call), keeps its work, prints one
-line naming the command that resumes it, exits 130 / 143, and the resumed work is bit
-for bit the unbroken one's (docs/reliability.md)."""
+interval or at its end; a settle: the compiled call of its steps), keeps its work in a
+checkpoint, prints one line naming the command that resumes it, exits 130 / 143, and
+the resumed work is bit for bit the unbroken one's (docs/reliability.md)."""
 
 from __future__ import annotations
 
+import re
 import shlex
 import shutil
 import signal
@@ -18,6 +19,7 @@ import pytest
 from bedsim.output.timeseries import read_time_series
 from fault_helpers import (
     TINY_BED,
+    assert_same_bed,
     assert_same_run,
     assert_same_sweep,
     bedsim_lines,
@@ -128,22 +130,93 @@ def test_a_second_sigint_stops_at_once_and_resume_still_gives_the_unbroken_run(
     assert_same_run(workdir / "cut", reference_run)
 
 
-def test_a_signalled_settle_stores_nothing_and_says_to_settle_again(workdir: Path) -> None:
-    (workdir / "other.toml").write_text(TINY_BED.replace("seed = 3", "seed = 4"))
-    before = sorted(p.name for p in (workdir / "runs" / "beds").iterdir())
-    process = start(["settle", "other.toml"], workdir, pause="settle")
+OTHER_BED = TINY_BED.replace("seed = 3", "seed = 4")
+"""A tiny bed that no other test settles."""
+
+
+@pytest.fixture(scope="module")
+def unbroken_other_bed(tmp_path_factory) -> Path:
+    """OTHER_BED settled by one `bedsim settle` never stopped."""
+    root = tmp_path_factory.mktemp("other-bed")
+    (root / "other.toml").write_text(OTHER_BED)
+    settled = run_bedsim(["settle", "other.toml", "--out", "whole.nc"], root)
+    assert settled.returncode == 0, settled.stderr
+    return root / "whole.nc"
+
+
+def _settle_stopped_line(line: str, signum: int, checkpoint_folder: str, resume: str) -> tuple[str, int]:
+    """The bed hash and grains at rest named by the one line of a settle stopped by
+    ``signum``, after checking its words: its checkpoint in ``checkpoint_folder`` and the
+    command ``resume``."""
+    found = re.fullmatch(rf"bedsim: interrupted by {signal.Signals(signum).name}: settling bed (\w+) stopped "
+                         rf"with (\d+) of 200 grains at rest, checkpoint {re.escape(checkpoint_folder)}"
+                         rf"\.(\w+)\.nc\.settle\.npz written; resume with: {re.escape(resume)}", line)
+    assert found is not None and found.group(1) == found.group(3), line
+    return found.group(1), int(found.group(2))
+
+
+@pytest.mark.parametrize(("signum", "pause"), [(signal.SIGTERM, "settle"), (signal.SIGINT, "settle-call:12")],
+                         ids=["SIGTERM-at-the-start", "SIGINT-in-the-middle"])
+def test_a_signalled_settle_keeps_a_checkpoint_and_resumes_to_the_unbroken_bed(
+        workdir: Path, unbroken_other_bed: Path, signum: int, pause: str) -> None:
+    (workdir / "other.toml").write_text(OTHER_BED)
+    beds = workdir / "runs" / "beds"
+    before = sorted(p.name for p in beds.iterdir() if not p.name.endswith(".lock"))
+    process = start(["settle", "other.toml"], workdir, pause=pause)
     wait_for_pause(process, workdir)
+    send(process, signum)
+    stopped = finish(process)
+    assert stopped.returncode == EXIT_STATUS[signum], stopped.stderr
+    lines = bedsim_lines(stopped.stderr)
+    assert [line for line in lines if "interrupted" in line] == [lines[-1]] and "Traceback" not in stopped.stderr
+    bed_hash, at_rest = _settle_stopped_line(lines[-1], signum, "runs/beds/", "bedsim settle other.toml --resume")
+    checkpoint = f".{bed_hash}.nc.settle.npz"
+    after = sorted(p.name for p in beds.iterdir() if not p.name.endswith(".lock"))
+    assert after == sorted([*before, checkpoint]), "the checkpoint, and no bed or temporary file"
+
+    resumed = run_bedsim(resume_command(lines[-1]), workdir)
+    assert resumed.returncode == 0, resumed.stderr
+    assert (f"bedsim: resuming the settle of bed {bed_hash} from runs/beds/{checkpoint} ({at_rest} grains at rest)"
+            in bedsim_lines(resumed.stderr)), resumed.stderr
+    assert_same_bed(beds / f"{bed_hash}.nc", unbroken_other_bed)
+    assert not (beds / checkpoint).exists(), "removed once the bed is stored"
+
+
+def test_a_run_signalled_while_settling_its_bed_resumes_the_settle_and_gives_the_unbroken_run(
+        tmp_path: Path, tiny_beds: Path, reference_run: Path) -> None:
+    (tmp_path / "run.toml").write_text(tiny_run_toml())
+    process = start(["run", "run.toml", "--out", "cut"], tmp_path, pause="settle-call:8")
+    wait_for_pause(process, tmp_path)
     send(process, signal.SIGTERM)
     stopped = finish(process)
     assert stopped.returncode == 143, stopped.stderr
     lines = bedsim_lines(stopped.stderr)
-    assert lines[-1].startswith("bedsim: interrupted by SIGTERM: settling bed "), stopped.stderr
-    assert "no bed was stored" in lines[-1] and lines[-1].endswith("; resume with: bedsim settle other.toml")
-    assert [line for line in lines if "interrupted" in line] == [lines[-1]]
-    after = sorted(p.name for p in (workdir / "runs" / "beds").iterdir() if not p.name.endswith(".lock"))
-    assert after == before, "no bed file, and no temporary file, is left"
-    again = run_bedsim(resume_command(lines[-1]), workdir)
+    bed_hash, at_rest = _settle_stopped_line(lines[-1], signal.SIGTERM, "runs/beds/",
+                                             "bedsim run run.toml --out cut --resume")
+    resumed = run_bedsim(resume_command(lines[-1]), tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"bedsim: resuming the settle of bed {bed_hash}" in resumed.stderr
+    assert_same_bed(tmp_path / "runs" / "beds" / f"{bed_hash}.nc", tiny_beds / "beds" / f"{bed_hash}.nc")
+    assert_same_run(tmp_path / "cut", reference_run)
+
+
+def test_a_settle_without_resume_sets_a_damaged_checkpoint_aside_in_one_line_and_settles_from_the_start(
+        tmp_path: Path, unbroken_other_bed: Path) -> None:
+    (tmp_path / "other.toml").write_text(OTHER_BED)
+    process = start(["settle", "other.toml", "--out", "cut.nc"], tmp_path, pause="settle-call:5")
+    wait_for_pause(process, tmp_path)
+    send(process, signal.SIGTERM)
+    assert finish(process).returncode == 143
+    checkpoint = tmp_path / ".cut.nc.settle.npz"
+    checkpoint.write_bytes(checkpoint.read_bytes()[:1000])
+    again = run_bedsim(["settle", "other.toml", "--out", "cut.nc"], tmp_path)
     assert again.returncode == 0, again.stderr
+    said = [line for line in bedsim_lines(again.stderr) if "checkpoint" in line]
+    assert len(said) == 1 and said[0].startswith("bedsim: settle checkpoint .cut.nc.settle.npz is not readable "
+                                                 "(truncated or damaged?): "), again.stderr
+    assert said[0].endswith(": removed; settling from the start"), said
+    assert_same_bed(tmp_path / "cut.nc", unbroken_other_bed)
+    assert not checkpoint.exists()
 
 
 @pytest.mark.parametrize(("signum", "workers"), [(signal.SIGINT, 1), (signal.SIGTERM, 2)],

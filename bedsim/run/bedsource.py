@@ -5,14 +5,12 @@ settle`` and ``bedsim run``/``sweep`` share the cache through `cached_bed`."""
 from __future__ import annotations
 
 import os
-import time
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bedsim import interrupt
 from bedsim.bed.arrays import BedArrays
 from bedsim.bed.diagnostics import worst_overlap
 from bedsim.bed.store import bed_cache_path, read_bed, write_bed
@@ -21,6 +19,7 @@ from bedsim.config.models import BedSpec, SettleConfig
 from bedsim.errors import BedFileError, BedsimError
 from bedsim.locks import waiting_lock
 from bedsim.pause import pause_point
+from bedsim.run.settle_checkpoint import SettleCheckpoints, settle_checkpoint_path, take_up
 from bedsim.write_errors import reported_write_errors
 
 __all__ = ["obtain_bed", "StoredBed", "cached_bed", "CachedBed", "check_cache_folder", "settle_into",
@@ -65,28 +64,35 @@ def check_cache_folder(folder: Path) -> None:
         raise BedsimError(f"cannot write bed folder {folder}: {probe} is not writable")
 
 
-def settle_into(settle_config: SettleConfig, target: Path, progress=None) -> tuple[BedArrays, dict[str, Any]]:
+def settle_into(settle_config: SettleConfig, target: Path, progress=None, *, resume: bool = False,
+                checkpoint_every: float = 60.0, say: Say = lambda _: None) -> tuple[BedArrays, dict[str, Any]]:
     """Settle ``settle_config``'s bed and write it to file ``target`` atomically; return
-    its arrays and diagnostics (with wall_time_s, s). A SIGINT or SIGTERM stops it between
-    two compiled calls (`bedsim.interrupt.Interrupted`), storing nothing; a failed write
-    is a one-line BedsimError."""
-    from bedsim.bed.settle import settle_bed
+    its arrays and diagnostics (with wall_time_s, s, before a resume included).
 
-    started = time.monotonic()
-    bed, diagnostics = settle_bed(settle_config, interrupt.checking(
-        progress, f"settling bed {bed_spec_hash(settle_config)}"))
-    diagnostics = {**diagnostics}
-    diagnostics.setdefault("wall_time_s", time.monotonic() - started)
+    A settle checkpoint beside ``target`` (``run.settle_checkpoint``) of the same bed
+    and engine is taken up, a settle stopped before going on where it stopped; one that
+    cannot be is refused (BedsimError) with ``resume``, else said, removed and settled
+    from the start. The checkpoint is written every ``checkpoint_every`` wall seconds
+    (0: after every compiled call of the steps) and on a SIGINT or SIGTERM, which then
+    stops the settle (`bedsim.interrupt.Interrupted`); it is removed once the bed is
+    stored. A failed write is a one-line BedsimError."""
+    checkpoint = settle_checkpoint_path(target)
+    settling = take_up(settle_config, checkpoint, resume, say)
+    checkpoints = SettleCheckpoints(checkpoint, checkpoint_every, f"settling bed {bed_spec_hash(settle_config)}")
+    bed, diagnostics = settling.run(progress, between=checkpoints)
     with reported_write_errors(target):
         write_bed(target, bed, settle_config, diagnostics)
+    checkpoint.unlink(missing_ok=True)
     return bed, diagnostics
 
 
-def _settle_and_store(settle_config: SettleConfig, target: Path, say: Say, progress) -> dict[str, Any]:
+def _settle_and_store(settle_config: SettleConfig, target: Path, say: Say, progress, resume: bool,
+                      checkpoint_every: float) -> dict[str, Any]:
     """`settle_into` the shared cache entry ``target``, saying so; return the diagnostics."""
     pause_point("settle")
     say(f"bedsim: settling bed {bed_spec_hash(settle_config)} (stored once, then shared)")
-    return settle_into(settle_config, target, progress)[1]
+    return settle_into(settle_config, target, progress, resume=resume, checkpoint_every=checkpoint_every,
+                       say=say)[1]
 
 
 MAX_OVERLAP = 0.01
@@ -119,9 +125,10 @@ def _usable(target: Path, bed_hash: str, say: Say) -> tuple[BedArrays, dict[str,
 
 
 def cached_bed(settle_config: SettleConfig, runs_dir: str | Path = "runs", *, say: Say = lambda _: None,
-               progress=None) -> CachedBed:
+               progress=None, resume: bool = False, checkpoint_every: float = 60.0) -> CachedBed:
     """The shared bed of ``settle_config`` in runs_dir/beds/<bed hash>.nc: loaded when it
-    is stored and sound, else settled and stored first.
+    is stored and sound, else settled and stored first (`settle_into`: from its settle
+    checkpoint when one is there; ``resume`` and ``checkpoint_every`` as there).
 
     Settling holds the lock file .<bed hash>.nc.lock beside it: a second process that
     needs the same bed meanwhile waits (saying so in one line) and then loads the bed
@@ -143,23 +150,25 @@ def cached_bed(settle_config: SettleConfig, runs_dir: str | Path = "runs", *, sa
         found = _usable(target, bed_hash, say)
         if found is not None:
             return CachedBed(target, found[0], found[1], False, None)
-        diagnostics = _settle_and_store(settle_config, target, say, progress)
+        diagnostics = _settle_and_store(settle_config, target, say, progress, resume, checkpoint_every)
     arrays, attributes = read_bed(target, expected_hash=bed_hash)
     return CachedBed(target, arrays, attributes, True, diagnostics)
 
 
 def obtain_bed(config, runs_dir: str | Path = "runs", *, say: Say = lambda _: None,
-               progress=None) -> StoredBed:
+               progress=None, checkpoint_every: float = 60.0) -> StoredBed:
     """Load the bed of run config ``config``.
 
     An inline ``[bed]`` spec is read from runs/beds/<bed hash>.nc, settled and stored
     there first when missing or unusable (`cached_bed`); a stored file built from
-    another spec is refused by its hash. ``[bed] path = ...`` loads that file as it is
-    and takes the spec from it. progress(done, total) reports settling.
+    another spec is refused by its hash; a settle stopped before goes on from its
+    checkpoint, written every ``checkpoint_every`` wall seconds. ``[bed] path = ...``
+    loads that file as it is and takes the spec from it. progress(done, total) reports
+    settling.
     """
     settle_config = config.settle_config()
     if settle_config is not None:
-        bed = cached_bed(settle_config, runs_dir, say=say, progress=progress)
+        bed = cached_bed(settle_config, runs_dir, say=say, progress=progress, checkpoint_every=checkpoint_every)
         return StoredBed(bed.arrays, settle_config.bed, bed_spec_hash(settle_config), bed.path, bed.built)
     path = Path(config.bed.path)
     arrays, attributes = read_settled_bed(path, config.bed.bed_hash)

@@ -56,22 +56,22 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
     return digest.hexdigest()
 
 
-def writer_identity(config_hash: str) -> dict[str, str]:
-    """What a checkpoint must have been written by to be resumed: the run's config hash,
-    the bedsim version and the hash of the engine's source files."""
+def writer_identity(config_hash: str, name: str = "config_hash") -> dict[str, str]:
+    """What a checkpoint must have been written by to be resumed: the run's config hash
+    (a settle's: its bed hash, ``name="bed_hash"``), the bedsim version and the hash of
+    the engine's source files."""
     import bedsim
     from bedsim.engine.jit import _engine_source_hash
 
-    return {"config_hash": config_hash, "bedsim_version": bedsim.__version__,
-            "engine_source": _engine_source_hash()}
+    return {name: config_hash, "bedsim_version": bedsim.__version__, "engine_source": _engine_source_hash()}
 
 
-def _kept(grains: Grains, flow: SurfaceFlow):
+def _kept(grains: Grains, flow: SurfaceFlow | None):
     """(entry name, declared field, value) of every field of ``grains`` and ``flow``
-    that a checkpoint keeps (``Field.checkpointed``)."""
+    (None: a settle, which has no flow) that a checkpoint keeps (``Field.checkpointed``)."""
+    states = ((_GRAINS, grains, GRAIN_FIELDS),) + (((_FLOW, flow, FLOW_FIELDS),) if flow is not None else ())
     return [(prefix + field.name, field, getattr(state, field.name))
-            for prefix, state, fields in ((_GRAINS, grains, GRAIN_FIELDS), (_FLOW, flow, FLOW_FIELDS))
-            for field in checkpointed(fields)]
+            for prefix, state, fields in states for field in checkpointed(fields)]
 
 
 def _fits(field, saved: np.ndarray, value) -> bool:
@@ -82,10 +82,11 @@ def _fits(field, saved: np.ndarray, value) -> bool:
     return saved.item() == value
 
 
-def save_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceFlow, loop: dict[str, Any],
+def save_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceFlow | None, loop: dict[str, Any],
                     identity: dict[str, str]) -> None:
-    """Write the engine state, ``loop`` (names to numbers or arrays) and ``identity``
-    (`writer_identity`) with their checksum to ``path`` atomically."""
+    """Write the engine state (``flow`` None: the grains only), ``loop`` (names to
+    numbers, text or arrays) and ``identity`` (`writer_identity`) with their checksum
+    to ``path`` atomically."""
     target = Path(path)
     arrays: dict[str, np.ndarray] = {}
     for key, _field, value in _kept(grains, flow):
@@ -106,40 +107,49 @@ def save_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceF
             handle.write(data[len(data) // 2 :])
 
 
-def read_checkpoint(path: str | os.PathLike[str], identity: dict[str, str]) -> dict[str, np.ndarray]:
+RUN_REMEDY = "run again with --overwrite"
+"""What the error of a checkpoint a run cannot resume from tells the user to do."""
+
+
+def read_checkpoint(path: str | os.PathLike[str], identity: dict[str, str], *, owner: str = "run",
+                    remedy: str = RUN_REMEDY) -> dict[str, np.ndarray]:
     """Every entry of the checkpoint at ``path``, once it is known whole (its checksum)
     and written for ``identity`` (`writer_identity`: config, bedsim version, engine);
-    BedsimError (one line) otherwise."""
+    BedsimError (one line, naming the ``owner``, "run" or "settle", and ending in
+    ``remedy``) otherwise."""
     source = Path(path)
     try:
         with np.load(source, allow_pickle=False) as data:
             stored = {name: data[name] for name in data.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
         detail = " ".join(str(error).split()) or type(error).__name__
-        raise BedsimError(f"checkpoint {source} is not readable (truncated or damaged?): {detail}") from None
+        raise BedsimError(f"checkpoint {source} is not readable (truncated or damaged?): {detail}: "
+                          f"{remedy}") from None
     if CHECKSUM not in stored or str(stored[CHECKSUM]) != _checksum(stored):
         raise BedsimError(f"checkpoint {source} is damaged or was edited (its sha256 does not match its "
-                          f"contents): run again with --overwrite")
+                          f"contents): {remedy}")
     for name, wanted in identity.items():
         found = str(stored.get(_META + name, "none"))
         if found != wanted:
-            raise BedsimError(f"checkpoint {source} was written with {name} {found}, this run has {wanted}: "
-                              f"run again with --overwrite")
+            raise BedsimError(f"checkpoint {source} was written with {name} {found}, this {owner} has {wanted}: "
+                              f"{remedy}")
     return stored
 
 
-def load_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceFlow,
-                    identity: dict[str, str]) -> dict[str, np.ndarray]:
-    """Restore ``grains`` and ``flow`` in place from the checkpoint at ``path``; return
-    the loop state. The checkpoint must pass `read_checkpoint` and hold the same array
+def load_checkpoint(path: str | os.PathLike[str], grains: Grains, flow: SurfaceFlow | None,
+                    identity: dict[str, str], *, owner: str = "run", remedy: str | None = None) -> dict[str, np.ndarray]:
+    """Restore ``grains`` and ``flow`` (None: a settle's grains only) in place from the
+    checkpoint at ``path``; return the loop state. The checkpoint must pass
+    `read_checkpoint` (``owner`` and ``remedy`` as there) and hold the same array
     shapes; BedsimError (one line) otherwise, before anything is restored."""
     source = Path(path)
-    stored = read_checkpoint(source, identity)
+    stored = read_checkpoint(source, identity, owner=owner, remedy=remedy or RUN_REMEDY)
     kept = _kept(grains, flow)
     for key, field, value in kept:
         saved = stored.get(key)
         if saved is None or not _fits(field, saved, value):
-            raise BedsimError(f"checkpoint {source} was written by another run ({field.name} differs)")
+            raise BedsimError(f"checkpoint {source} was written by another {owner} ({field.name} differs)"
+                              + (f": {remedy}" if remedy else ""))
     for key, field, value in kept:
         if field.is_array:
             value[...] = stored[key]

@@ -91,7 +91,8 @@ def run_scene(config, out_dir: str | Path, *, overwrite: bool = False, resume: b
     config from its last checkpoint (written every ``checkpoint_every`` s of wall time,
     0 after every output interval), or return a finished run's summary; a run killed
     before its first checkpoint starts again. progress(done, total) reports output
-    intervals; bed_progress the settling of a bed that is not stored yet. The summary's
+    intervals; bed_progress the settling of a bed that is not stored yet (from its
+    settle checkpoint when a settle stopped, checkpointing as often). The summary's
     wall_time_s is the run's own: from the bed loaded (or settled) to the summary.
 
     The folder is locked (``bedsim.locks.folder_lock``) from its creation to the end:
@@ -113,7 +114,7 @@ def run_scene(config, out_dir: str | Path, *, overwrite: bool = False, resume: b
             read_checkpoint(out_dir / CHECKPOINT_NAME, writer_identity(spec_hash(config)))
     else:
         _check_run_folder(out_dir, overwrite)
-    bed = obtain_bed(config, runs_dir, say=say, progress=bed_progress)
+    bed = obtain_bed(config, runs_dir, say=say, progress=bed_progress, checkpoint_every=checkpoint_every)
     started = time.perf_counter()
     n_bed = bed.arrays.n_grains
     outside = [i for i in config.output.trajectory_grains if i >= n_bed]
