@@ -93,12 +93,13 @@ def _truncate(path: str) -> Edit:
     return edit
 
 
-def _checkpoint_edit(change: Callable[[dict[str, np.ndarray]], None], rehash: bool) -> Edit:
-    """Rewrite cut/checkpoint.npz with its entries changed by ``change`` (and, with
-    ``rehash``, its checksum made to match)."""
+def _checkpoint_edit(change: Callable[[dict[str, np.ndarray]], None], rehash: bool,
+                     name: str = "cut/checkpoint.npz") -> Edit:
+    """Rewrite the checkpoint ``name`` (default cut/checkpoint.npz) with its entries
+    changed by ``change`` (and, with ``rehash``, its checksum made to match)."""
 
     def edit(folder: Path) -> None:
-        path = folder / "cut" / "checkpoint.npz"
+        path = folder / name
         with np.load(path) as data:
             entries = {name: data[name] for name in data.files}
         change(entries)
@@ -138,6 +139,11 @@ def _bad_bed_run(bed: str = "bad.nc", extra: str = "") -> str:
 
 RESUME = ["run", "run.toml", "--out", "cut", "--resume"]
 CHECKPOINT = "checkpoint cut/checkpoint.npz"
+SETTLE_CHECKPOINT_FILE = ".half.nc.settle.npz"
+"""The settle checkpoint of half.nc, a settle of bed.toml stopped part-way."""
+SETTLE_RESUME = ["settle", "bed.toml", "--out", "half.nc", "--resume"]
+SETTLE_CHECKPOINT = f"checkpoint {SETTLE_CHECKPOINT_FILE}"
+SETTLE_REMEDY = "remove it, or settle without --resume, to settle from the start"
 
 CASES = [
     # configs: settle
@@ -237,6 +243,28 @@ CASES = [
     Case("checkpoint-of-another-shape", RESUME, (CHECKPOINT, "was written by another run (pos differs)"),
          {"cut/checkpoint.npz": _checkpoint_edit(
              lambda e: e.update({"grains.pos": e["grains.pos"][:-1]}), rehash=True)}),
+    # settle checkpoints (.half.nc.settle.npz: a settle of bed.toml into half.nc stopped part-way)
+    Case("checkpoint-settle-truncated", SETTLE_RESUME,
+         (SETTLE_CHECKPOINT, "is not readable (truncated or damaged?)", SETTLE_REMEDY),
+         {SETTLE_CHECKPOINT_FILE: _truncate(SETTLE_CHECKPOINT_FILE)}),
+    Case("checkpoint-settle-altered", SETTLE_RESUME, (SETTLE_CHECKPOINT, "is damaged or was edited", SETTLE_REMEDY),
+         {SETTLE_CHECKPOINT_FILE: _checkpoint_edit(_shift_first_grain, rehash=False, name=SETTLE_CHECKPOINT_FILE)}),
+    Case("checkpoint-settle-of-another-bed", SETTLE_RESUME,
+         (SETTLE_CHECKPOINT, "was written with bed_hash 0123456789abcdef, this settle has"),
+         {SETTLE_CHECKPOINT_FILE: _checkpoint_edit(lambda e: e.update({"meta.bed_hash": np.asarray("0123456789abcdef")}),
+                                                   rehash=True, name=SETTLE_CHECKPOINT_FILE)}),
+    Case("checkpoint-settle-of-another-engine", SETTLE_RESUME,
+         (SETTLE_CHECKPOINT, "was written with engine_source 000000000000"),
+         {SETTLE_CHECKPOINT_FILE: _checkpoint_edit(
+             lambda e: e.update({"meta.engine_source": np.asarray("000000000000")}), rehash=True,
+             name=SETTLE_CHECKPOINT_FILE)}),
+    Case("checkpoint-settle-of-a-run", SETTLE_RESUME, (SETTLE_CHECKPOINT, "was written with bed_hash none"),
+         {SETTLE_CHECKPOINT_FILE: lambda folder: shutil.copy(folder / "cut" / "checkpoint.npz",
+                                                             folder / SETTLE_CHECKPOINT_FILE)}),
+    Case("checkpoint-settle-bad-loop-state", SETTLE_RESUME,
+         (SETTLE_CHECKPOINT, "holds a settle state that cannot be taken up (released = -1 of 200 grains)"),
+         {SETTLE_CHECKPOINT_FILE: _checkpoint_edit(lambda e: e.update({"loop.released": np.asarray(-1)}),
+                                                   rehash=True, name=SETTLE_CHECKPOINT_FILE)}),
     # sweep files
     Case("sweep-empty-list", ["sweep", "s.toml"], ("s.toml: sweep.tau_star = []",),
          {"s.toml": SWEEP + "[sweep]\ntau_star = []\n"}),
@@ -278,10 +306,21 @@ def _checkpointed_run(root: Path, config: str, folder: str) -> None:
     assert (root / folder / "checkpoint.npz").is_file()
 
 
+def _checkpointed_settle(root: Path) -> None:
+    """A settle of bed.toml into root/half.nc stopped by SIGKILL after its tenth
+    compiled call, checkpointed after each."""
+    process = start(["settle", "bed.toml", "--out", "half.nc", "--checkpoint-every", "0"], root,
+                    pause="settle-call:11")
+    wait_for_pause(process, root)
+    killed(process)
+    (root / "pause.mark").unlink()
+    assert (root / SETTLE_CHECKPOINT_FILE).is_file() and not (root / "half.nc").exists()
+
+
 @pytest.fixture(scope="module")
 def assets(tmp_path_factory) -> Path:
-    """A good bed file, a run config over it, a run of it stopped at a checkpoint (cut/)
-    and one of another config (other/)."""
+    """A good bed file, a run config over it, a run of it stopped at a checkpoint (cut/),
+    one of another config (other/) and a settle stopped at a checkpoint (half.nc's)."""
     root = tmp_path_factory.mktemp("assets")
     (root / "bed.toml").write_text(TINY_BED)
     settled = run_bedsim(["settle", "bed.toml", "--out", "good.nc"], root)
@@ -290,6 +329,7 @@ def assets(tmp_path_factory) -> Path:
     (root / "other.toml").write_text(RUN.replace("15.0", "16.0"))
     _checkpointed_run(root, "run.toml", "cut")
     _checkpointed_run(root, "other.toml", "other")
+    _checkpointed_settle(root)
     return root
 
 

@@ -30,6 +30,7 @@ from bedsim.run.checkpoint import CHECKSUM, _checksum
 from cli_helpers import assert_one_line_error
 from fault_helpers import (
     TINY_BED,
+    assert_same_bed,
     assert_same_run,
     assert_same_sweep,
     killed,
@@ -65,10 +66,15 @@ def _instants(count: int, low: float, high: float, salt: int) -> list[float]:
 RUN = ["run", "run.toml", "--out", "cut", "--checkpoint-every", "0"]
 SWEEP = ["sweep", "sweep.toml"]
 SETTLE = ["settle", "bed.toml"]
+CHECKPOINTED_SETTLE = [*SETTLE, "--checkpoint-every", "0"]
+"""A settle checkpointing after every compiled call of its steps, resumed with --resume."""
 
 KILLS = (
     [Kill(f"settle-at-{t}s", SETTLE, after_s=t) for t in _instants(4, 0.3, 3.0, 1)]
     + [Kill("settle-in-the-bed-rename", SETTLE, pause="atomic-rename")]
+    + [Kill(f"settle-checkpointing-at-{t}s", CHECKPOINTED_SETTLE, after_s=t) for t in _instants(2, 0.3, 3.0, 5)]
+    + [Kill("settle-after-a-checkpoint", CHECKPOINTED_SETTLE, pause="settle-call:12"),
+       Kill("settle-inside-a-checkpoint-write", CHECKPOINTED_SETTLE, pause="checkpoint-write:6")]
     + [Kill(f"run-at-{t}s", RUN, after_s=t) for t in _instants(6, 0.5, 4.0, 2)]
     + [Kill("run-inside-a-checkpoint-write", RUN, pause="checkpoint-write:3"),
        Kill("run-in-a-checkpoint-rename", RUN, pause="checkpoint-rename:3"),
@@ -116,7 +122,7 @@ def _problems(folder: Path) -> list[str]:
             read_time_series(run_nc)
         except Exception as error:  # noqa: BLE001
             problems.append(f"{run_nc}: {error}")
-    for checkpoint in folder.rglob("checkpoint.npz"):
+    for checkpoint in [*folder.rglob("checkpoint.npz"), *folder.rglob(".*.settle.npz")]:
         try:
             with np.load(checkpoint) as data:
                 entries = {name: data[name] for name in data.files}
@@ -144,7 +150,8 @@ def _kill_and_finish(kill: Kill, folder: Path) -> Killing:
     (folder / "pause.mark").unlink(missing_ok=True)
     _, alive = psutil.wait_procs(children, timeout=10)
     problems = _sound(folder)
-    finish = kill.args if kill.args[0] != "run" else [*kill.args, "--resume"]
+    resumes = kill.args[0] == "run" or kill.args == CHECKPOINTED_SETTLE
+    finish = [*kill.args, "--resume"] if resumes else kill.args
     return Killing([child.pid for child in alive], problems, run_bedsim(finish, folder), folder)
 
 
@@ -183,6 +190,10 @@ def test_a_killed_process_leaves_sound_files_and_finishing_gives_the_unbroken_re
         (settled,) = (outcome.folder / "runs" / "beds").glob("*.nc")
         assert settled.name == stored.name
         assert bed_data_sha256(read_bed(settled)[0]) == bed_data_sha256(read_bed(stored)[0])
+        assert_same_bed(settled, stored)
+        if kill.pause is not None and kill.pause.startswith("settle-call"):
+            assert "bedsim: resuming the settle of bed" in outcome.finished.stderr, "from the checkpoint"
+            assert not (settled.parent / f".{settled.name}.settle.npz").exists()
     elif kill.args[0] == "run":
         assert_same_run(outcome.folder / "cut", reference_run)
     else:
