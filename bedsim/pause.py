@@ -11,9 +11,12 @@ signal, or SIGKILL, at that exact point. The points:
 - ``interval``: a run's output interval is written and synced, before its checkpoint;
 - ``piece``: a run between two pieces of the steps of an interval (``run.simulation``;
   a run's first piece is one step);
-- ``checkpoint-write``: half of a checkpoint's bytes are in its temporary file;
+- ``checkpoint-write``: half of a checkpoint's bytes (a run's or a settle's) are in its
+  temporary file;
 - ``checkpoint-rename``: the checkpoint's temporary file is whole, before the rename;
 - ``settle``: a bed about to be settled into the shared cache, its lock held;
+- ``settle-call``: a settle between two compiled calls of its steps, before it looks
+  whether a settle checkpoint is due (``run.settle_checkpoint``);
 - ``atomic-rename``: a file written by `bedsim.atomic` (bed, config.toml, summary.json)
   is whole under its temporary name, before the rename;
 - ``sweep-spec-rename``: likewise for a sweep folder's sweep.toml.
