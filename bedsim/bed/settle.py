@@ -12,6 +12,10 @@ a dense pile of moving grains, each in a train of contacts every step, and settl
 crawl. With ``bed.depth`` instead of a
 grain count, batches are released until the bed, once at rest, is at least that deep
 (``bedsim.bed.diagnostics.bed_depth``), so it may end up to one batch deeper.
+
+The loop is a `Settling`, whose state between two compiled calls (the grains, the
+random generator, the counters) can be saved and restored, so that a stopped settle
+goes on bit for bit (``bedsim.run.settle_checkpoint`` keeps it in a file).
 """
 
 from __future__ import annotations

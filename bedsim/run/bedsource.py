@@ -1,6 +1,7 @@
 """The bed a run stands on: the shared stored copy of its spec (runs/beds/<bed hash>.nc,
-settled once under a lock when missing), or a bed file the config names. ``bedsim
-settle`` and ``bedsim run``/``sweep`` share the cache through `cached_bed`."""
+settled once under a lock when missing, from its settle checkpoint when a settle
+stopped), or a bed file the config names. ``bedsim settle`` and ``bedsim run``/``sweep``
+share the cache through `cached_bed`."""
 
 from __future__ import annotations
 

@@ -10,7 +10,8 @@ every array it holds and what wrote it (the config hash, the bedsim version and 
 hash of the engine's source), so a damaged or edited checkpoint, or one of another
 config or engine, is refused with one line instead of resuming wrongly. The engine is
 deterministic, so a run resumed from a checkpoint writes the same records as a run
-that was never stopped.
+that was never stopped. A settle's checkpoint is the same file of the grains alone, its
+loop state and its bed hash (``run.settle_checkpoint``).
 """
 
 from __future__ import annotations
