@@ -7,7 +7,6 @@ import subprocess
 import sys
 import time
 import tomllib
-import types
 from collections.abc import Callable
 from pathlib import Path
 
@@ -88,24 +87,27 @@ def synthetic_bed(config: SettleConfig) -> BedArrays:
 
 @pytest.fixture
 def fake_settle(monkeypatch: pytest.MonkeyPatch) -> list[SettleConfig]:
-    """Stand in for bedsim.bed.settle: record each call, return a tiny bed."""
+    """Stand in for the settle loop (``bedsim.bed.settle.Settling``, as
+    ``bedsim.run.settle_checkpoint.take_up`` makes it): record each settle, return a tiny bed."""
+    import bedsim.run.settle_checkpoint
+
     calls: list[SettleConfig] = []
 
-    def settle_bed(
-        config: SettleConfig, progress: Callable[[int, int], None] | None = None
-    ) -> tuple[BedArrays, dict[str, float]]:
-        calls.append(config)
-        bed = synthetic_bed(config)
-        for done in range(bed.n_grains + 1):
-            if progress is not None:
-                progress(done, bed.n_grains)
-        return bed, {"depth_m": 0.012, "solid_fraction": 0.6}
+    class Settling:
+        def __init__(self, config: SettleConfig) -> None:
+            self.config = config
 
-    module = types.ModuleType("bedsim.bed.settle")
-    module.settle_bed = settle_bed  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "bedsim.bed.settle", module)
+        def run(self, progress: Callable[[int, int], None] | None = None, *, between=None,
+                histogram=None) -> tuple[BedArrays, dict[str, float]]:
+            calls.append(self.config)
+            bed = synthetic_bed(self.config)
+            for done in range(bed.n_grains + 1):
+                if progress is not None:
+                    progress(done, bed.n_grains)
+            return bed, {"depth_m": 0.012, "solid_fraction": 0.6}
+
+    monkeypatch.setattr(bedsim.run.settle_checkpoint, "Settling", Settling)
     return calls
-
 
 
 def _files_under(folder: Path) -> list[Path]:

@@ -6,6 +6,7 @@ share the cache through `cached_bed`."""
 from __future__ import annotations
 
 import os
+import time
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -77,10 +78,13 @@ def settle_into(settle_config: SettleConfig, target: Path, progress=None, *, res
     (0: after every compiled call of the steps) and on a SIGINT or SIGTERM, which then
     stops the settle (`bedsim.interrupt.Interrupted`); it is removed once the bed is
     stored. A failed write is a one-line BedsimError."""
+    started = time.perf_counter()
     checkpoint = settle_checkpoint_path(target)
     settling = take_up(settle_config, checkpoint, resume, say)
     checkpoints = SettleCheckpoints(checkpoint, checkpoint_every, f"settling bed {bed_spec_hash(settle_config)}")
     bed, diagnostics = settling.run(progress, between=checkpoints)
+    diagnostics = {**diagnostics}
+    diagnostics.setdefault("wall_time_s", time.perf_counter() - started)
     with reported_write_errors(target):
         write_bed(target, bed, settle_config, diagnostics)
     checkpoint.unlink(missing_ok=True)
