@@ -250,13 +250,15 @@ def test_a_full_disk_while_running_is_one_line_and_a_later_resume_gives_the_unbr
 def test_a_local_worker_exits_once_its_sweep_is_gone_even_if_it_started_after(parent_alive: bool) -> None:
     # a worker started after its sweep was killed has init as its parent from the start:
     # it must compare with the sweep's pid, not with the parent it finds
+    # the child says when its watch starts (the system's monotonic clock), so that its
+    # imports, slow on a loaded machine, do not count
     code = ("import os, sys, time\n"
             "from bedsim.sweep.execute import _watch_parent\n"
+            "print(time.monotonic(), flush=True)\n"
             f"_watch_parent(os.getppid() if {parent_alive} else 2 ** 22 + 1)\n"
             "time.sleep(3)\n")
-    started = time.monotonic()
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
-    elapsed = time.monotonic() - started
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    elapsed = time.monotonic() - float(done.stdout.split()[0])
     if parent_alive:
         assert done.returncode == 0 and elapsed >= 3
     else:
