@@ -18,8 +18,8 @@ from bedsim.run.diagnostics import (
     momentum_budget,
 )
 from bedsim.run.scene import build_scene
-from bedsim.run.simulation import Callback, Simulation
-from bedsim.run.writers import TRACK_COLUMNS, grain_record
+from bedsim.run.simulation import Callback, Simulation, whole_steps
+from bedsim.run.writers import TRACK_COLUMNS, Plan, grain_record
 
 STATE = ("pos", "vel", "state", "supports", "layer_velocity", "momentum", "counters", "exposure")
 """Grains arrays that two runs of one scene must share bit for bit."""
@@ -64,6 +64,24 @@ def test_a_schedule_that_is_not_whole_intervals_is_refused(small_bed):
         with pytest.raises(ValueError, match="whole number of intervals"):
             Simulation(sc, interval_steps=interval, stop_step=stop, step=step)
     Simulation(sc, interval_steps=5, stop_step=10, step=3)  # a run resumed inside an interval
+
+
+def test_a_simulation_over_a_duration_rounds_as_a_run_s_plan_does(small_bed):
+    # whole numbers of steps per interval and of intervals, each at least one; float
+    # quotients just below a whole number (0.3 / 0.1) round to it
+    assert whole_steps(1.0, 0.05, 0.002) == (25, 20)
+    assert whole_steps(0.3, 0.1, 0.002) == (50, 3)
+    assert whole_steps(0.01, 0.05, 0.002) == (25, 1)
+    assert whole_steps(0.01, 0.0001, 0.002) == (1, 5)
+    sc = _scene(small_bed)
+    sim = Simulation.over(sc, 0.1, 0.02, callbacks=[_Log()])
+    assert (sim.interval_steps, sim.stop_step, sim.step) == (10, 50, 0)
+    assert sim.stop_time == pytest.approx(0.1, rel=1e-12)
+    config = RunConfig.model_validate({"bed": {"path": str(small_bed.path)}, "flow": {"shear_stress": 20.0},
+                                       "run": {"duration": 0.3, "output_interval": 0.1}})
+    plan = Plan.of(config, sc)
+    assert (plan.steps_per_interval, plan.stop_step) == (
+        Simulation.over(sc, 0.3, 0.1).interval_steps, Simulation.over(sc, 0.3, 0.1).stop_step) == (50, 150)
 
 
 class _Looks(Callback):

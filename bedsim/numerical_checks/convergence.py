@@ -139,9 +139,8 @@ def _coupled_phi(config, bed, dt: float, interval: float, intervals: int) -> tup
     data["run"].update(time_step=dt, output_interval=interval, duration=interval * intervals)
     cfg = RunConfig.model_validate(data)
     scene = build_scene(cfg, bed.arrays, bed.spec)
-    per = round(interval / dt)
     kept = KeepSeries("phi")
-    sim = Simulation(scene, interval_steps=per, stop_step=per * intervals, callbacks=[kept])
+    sim = Simulation.over(scene, interval * intervals, interval, callbacks=[kept])
     started = time.perf_counter()
     sim.run()
     return np.asarray(kept.series["phi"], dtype=float), time.perf_counter() - started

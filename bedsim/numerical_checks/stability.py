@@ -207,12 +207,9 @@ def run_case(case: StabilityCase) -> CaseResult:
     scene = build_scene(config, _BEDS[key], settle.bed)
     g, p = scene.grains, scene.physics
     failures: list[str] = []
-    steps_per_interval = round(config.run.output_interval / p.time_step)
-    intervals = round(config.run.duration / config.run.output_interval)
     checks = _StateChecks(scene, config.run.output_interval, failures)
     start = Tallies.of(scene)
-    Simulation(scene, interval_steps=steps_per_interval, stop_step=intervals * steps_per_interval,
-               callbacks=[checks]).run()
+    Simulation.over(scene, config.run.duration, config.run.output_interval, callbacks=[checks]).run()
     budget = momentum_budget(start, Tallies.of(scene))
     supply, residual = budget["supply"], budget["residual"]
     if abs(residual) > BUDGET_TOLERANCE * max(abs(supply), 1e-300):

@@ -72,15 +72,15 @@ def transport_run(tau_star: float, bed=None, *, duration: float = DURATION, seed
     config = RunConfig.model_validate({"bed": spec.model_dump(), "flow": {"tau_star": tau_star},
                                        "run": {"duration": duration, "output_interval": 0.05, "seed": seed}})
     scene = build_scene(config, arrays, spec)
-    steps = round(config.run.output_interval / scene.physics.time_step)
-    interval = steps * scene.physics.time_step
     records = []
 
     class Keep(Callback):
         def interval(self, sim, record):
             records.append(record)
 
-    Simulation(scene, interval_steps=steps, stop_step=steps * round(duration / interval), callbacks=[Keep()]).run()
+    sim = Simulation.over(scene, duration, config.run.output_interval, callbacks=[Keep()])
+    interval = sim.interval_steps * scene.physics.time_step
+    sim.run()
     phi = np.array([r["phi"] for r in records])
     times = interval * np.arange(1, phi.size + 1)
     start = summarise_transport(phi, times, interval)["equilibrium_start_index"]

@@ -55,6 +55,15 @@ class Callback:
         """Called when the interval was cut short at ``sim.step`` (no record is sampled)."""
 
 
+def whole_steps(duration: float, output_interval: float, time_step: float) -> tuple[int, int]:
+    """(steps per output interval, output intervals) of a run of ``duration`` (s) written
+    every ``output_interval`` (s) at ``time_step`` (s): the interval the nearest whole
+    number of steps, at least one, and the duration the nearest whole number of those
+    intervals, at least one (a config's own checks make both exact)."""
+    steps = max(1, round(output_interval / time_step))
+    return steps, max(1, round(duration / (steps * time_step)))
+
+
 class Simulation:
     """A scene advanced in output intervals of ``interval_steps`` time steps up to step
     ``stop_step`` (a whole number of intervals), starting at step ``step`` (0, or where
@@ -85,6 +94,14 @@ class Simulation:
         self.stopping: int | None = None
         self._looking = [c for c in self.callbacks if type(c).inside is not Callback.inside]
         self._piece = 1  # steps in the next piece; grows to about PIECE_SECONDS of wall time
+
+    @classmethod
+    def over(cls, scene, duration: float, output_interval: float, **options) -> Simulation:
+        """A simulation of ``duration`` (s) from step 0, in output intervals of
+        ``output_interval`` (s), both as ``whole_steps`` rounds them to the scene's time
+        step; ``options``: the writers and callbacks of the constructor."""
+        steps, intervals = whole_steps(duration, output_interval, scene.physics.time_step)
+        return cls(scene, interval_steps=steps, stop_step=steps * intervals, **options)
 
     @classmethod
     def stretch(cls, scene, n_steps: int, callbacks: Iterable[Callback] = ()) -> Simulation:

@@ -28,7 +28,7 @@ from bedsim.output.variables import (
 )
 from bedsim.run.diagnostics import LOSS_VARIABLES
 from bedsim.run.scene import Scene
-from bedsim.run.simulation import Callback
+from bedsim.run.simulation import Callback, whole_steps
 
 __all__ = ["Plan", "Outputs", "RunRecord", "TrajectoryWriter", "SnapshotWriter", "SERIES", "TRACK_COLUMNS",
            "grain_record"]
@@ -57,12 +57,12 @@ class Plan:
     def of(cls, config, scene: Scene) -> Plan:
         """The plan of ``config`` (a RunConfig) for ``scene``'s time step."""
         dt = scene.physics.time_step
-        steps_per_interval = max(1, round(config.run.output_interval / dt))
+        steps_per_interval, n_intervals = whole_steps(config.run.duration, config.run.output_interval, dt)
         trajectory_interval = (config.scene.trajectory_interval if scene.kind == "saltation"
                                else config.output.trajectory_interval)
         return cls(
             steps_per_interval,
-            max(1, round(config.run.duration / (steps_per_interval * dt))),
+            n_intervals,
             max(1, round(trajectory_interval / dt)),
             max(1, round(config.output.snapshot_interval / dt)) if config.output.snapshot_interval else 0,
         )
