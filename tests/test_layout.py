@@ -47,6 +47,14 @@ def _imported_packages(package: str) -> dict[str, set[str]]:
     return found
 
 
+@pytest.mark.parametrize("package", sorted(MAY_IMPORT))
+def test_a_package_s_docstring_names_every_module_in_it(package):
+    doc = ast.get_docstring(ast.parse((PACKAGE / package / "__init__.py").read_text())) or ""
+    named = set(re.findall(r"`+([a-z_]+)(?:\.[A-Za-z_]+)*`+", doc))
+    modules = {path.stem for path in (PACKAGE / package).glob("*.py")} - {"__init__"}
+    assert not modules - named, f"bedsim/{package}/__init__.py does not name {sorted(modules - named)}"
+
+
 def test_every_package_is_in_the_table():
     packages = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file()}
     assert packages == set(MAY_IMPORT)

@@ -1,6 +1,7 @@
 """The grain engine: pure numerics (numpy + numba), no files, no configuration objects.
 
-The state: ``state`` (the structure of arrays and the physical parameters), ``features``
+The state: ``state`` (the structure of arrays and the physical parameters), ``fields``
+(how each array and slot is declared, once), ``features``
 (the processes a scene compiles in), ``surface_flow`` (``SurfaceFlow``: the bed surface
 and the saltation-layer flow over it, with the run's tallies), ``jit`` (the one numba
 wrapper and its cache).

@@ -4,5 +4,6 @@
 Around those: `diagnostics` (phi, the momentum budget and the counts of an interval,
 computed only here), `writers` (run.nc, trajectories.nc, snapshots.nc), `callbacks`
 (instability, interrupts, progress, checkpoints), `checkpoint` (the checkpoint file),
+`settle_checkpoint` (a settle's checkpoint, the same file's other use),
 `summary` (the finished run's figures), `bedsource` (the bed: loaded, or settled and
 stored) and `folder` (``bedsim run``: the run folder's refusals, lock and resume)."""
