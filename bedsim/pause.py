@@ -9,6 +9,8 @@ that takes long, so that a second signal arrives in the middle of it). A test th
 signal, or SIGKILL, at that exact point. The points:
 
 - ``interval``: a run's output interval is written and synced, before its checkpoint;
+- ``record-write``: the first variable of a record of a netCDF time series
+  (``output.timeseries``: run.nc) is written, the rest of the record not yet;
 - ``piece``: a run between two pieces of the steps of an interval (``run.simulation``;
   a run's first piece is one step);
 - ``checkpoint-write``: half of a checkpoint's bytes (a run's or a settle's) are in its

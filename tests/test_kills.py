@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 import psutil
 import pytest
 
@@ -79,7 +80,8 @@ KILLS = (
     + [Kill("run-inside-a-checkpoint-write", RUN, pause="checkpoint-write:3"),
        Kill("run-in-a-checkpoint-rename", RUN, pause="checkpoint-rename:3"),
        Kill("run-in-the-config-rename", RUN, pause="atomic-rename:1"),
-       Kill("run-in-the-summary-rename", RUN, pause="atomic-rename:2")]
+       Kill("run-in-the-summary-rename", RUN, pause="atomic-rename:2"),
+       Kill("run-inside-a-record-write", RUN, pause="record-write:3")]
     + [Kill(f"sweep-at-{t}s", SWEEP, after_s=t) for t in _instants(3, 0.5, 4.5, 3)]
     + [Kill(f"sweep-two-workers-at-{t}s", [*SWEEP, "--workers", "2"], after_s=t) for t in _instants(2, 2.5, 5.0, 4)]
     + [Kill("sweep-in-the-spec-rename", [*SWEEP, "--workers", "2"], pause="sweep-spec-rename")]
@@ -94,6 +96,7 @@ class Killing:
     problems: list[str]
     finished: object  # CompletedProcess of the rerun
     folder: Path
+    kept_records: int | None  # records of cut/run.nc as the kill left it, each all finite
 
 
 _NETCDF = threading.Lock()
@@ -150,9 +153,20 @@ def _kill_and_finish(kill: Kill, folder: Path) -> Killing:
     (folder / "pause.mark").unlink(missing_ok=True)
     _, alive = psutil.wait_procs(children, timeout=10)
     problems = _sound(folder)
+    kept = _whole_records(folder / "cut" / "run.nc")
     resumes = kill.args[0] == "run" or kill.args == CHECKPOINTED_SETTLE
     finish = [*kill.args, "--resume"] if resumes else kill.args
-    return Killing([child.pid for child in alive], problems, run_bedsim(finish, folder), folder)
+    return Killing([child.pid for child in alive], problems, run_bedsim(finish, folder), folder, kept)
+
+
+def _whole_records(run_nc: Path) -> int | None:
+    """The records of ``run_nc`` when each holds a finite time, interval and phi; None
+    when there is no such file or a record does not."""
+    if not run_nc.exists():
+        return None
+    with _NETCDF, xr.open_dataset(run_nc, decode_times=False, decode_timedelta=False) as ds:
+        values = [ds[name].values for name in ("time", "time_bounds", "phi")]
+    return values[0].shape[0] if all(np.all(np.isfinite(v)) for v in values) else None
 
 
 @pytest.fixture(scope="module")
@@ -195,6 +209,8 @@ def test_a_killed_process_leaves_sound_files_and_finishing_gives_the_unbroken_re
             assert "bedsim: resuming the settle of bed" in outcome.finished.stderr, "from the checkpoint"
             assert not (settled.parent / f".{settled.name}.settle.npz").exists()
     elif kill.args[0] == "run":
+        if kill.pause is not None and kill.pause.startswith("record-write"):
+            assert outcome.kept_records == 2, "the record being written when killed is not in the file"
         assert_same_run(outcome.folder / "cut", reference_run)
     else:
         assert_same_sweep(outcome.folder / "cut", reference_sweep)

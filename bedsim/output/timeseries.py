@@ -58,6 +58,8 @@ import netCDF4
 import numpy as np
 import xarray as xr
 
+from bedsim.pause import pause_point
+
 from bedsim.atomic import atomic_output
 from bedsim.errors import BedsimError, OutputExistsError
 from bedsim.output.variables import TIME, TIME_ATTRIBUTES, Variable
@@ -481,8 +483,10 @@ class TimeSeriesWriter:
             )
         record = self._record(values)
         index = self._records
-        for name, array in record.items():
+        for k, (name, array) in enumerate(record.items()):
             dataset.variables[name][index, ...] = array
+            if k == 0:
+                pause_point("record-write")
         if self._with_bounds:
             dataset.variables[TIME_BOUNDS][index, :] = np.array([start, time])
         dataset.variables[TIME][index] = time
