@@ -71,6 +71,7 @@ from bedsim.interrupt import stops_cleanly
 from bedsim.laws import TRANSPORT_LAWS, evaluate_laws
 from bedsim.left_out import left_out_text, meaningful
 from bedsim.progress import ProgressBar
+from bedsim.run import DEFAULT_CHECKPOINT_EVERY
 from bedsim.textformat import json_value, markdown_table
 
 __all__ = ["EXIT_USER_ERROR", "app"]
@@ -182,8 +183,6 @@ def _report(
         print(path)
 
 
-DEFAULT_CHECKPOINT_EVERY = 60.0
-"""Wall seconds (s) between the checkpoints of a run or a settle, unless told."""
 CheckpointEvery = Annotated[
     float,
     typer.Option("--checkpoint-every", min=0.0,

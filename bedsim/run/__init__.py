@@ -7,3 +7,7 @@ computed only here), `writers` (run.nc, trajectories.nc, snapshots.nc), `callbac
 `settle_checkpoint` (a settle's checkpoint, the same file's other use),
 `summary` (the finished run's figures), `bedsource` (the bed: loaded, or settled and
 stored) and `folder` (``bedsim run``: the run folder's refusals, lock and resume)."""
+
+DEFAULT_CHECKPOINT_EVERY = 60.0
+"""Wall seconds (s) between the checkpoints of a run or a settle, unless told (here, so
+that the command line reads it without loading the engine)."""

@@ -21,6 +21,7 @@ from bedsim.config.models import BedSpec, SettleConfig
 from bedsim.errors import BedFileError, BedsimError
 from bedsim.locks import waiting_lock
 from bedsim.pause import pause_point
+from bedsim.run import DEFAULT_CHECKPOINT_EVERY
 from bedsim.run.settle_checkpoint import SettleCheckpoints, settle_checkpoint_path, take_up
 from bedsim.write_errors import reported_write_errors
 
@@ -67,7 +68,7 @@ def check_cache_folder(folder: Path) -> None:
 
 
 def settle_into(settle_config: SettleConfig, target: Path, progress=None, *, resume: bool = False,
-                checkpoint_every: float = 60.0, say: Say = lambda _: None) -> tuple[BedArrays, dict[str, Any]]:
+                checkpoint_every: float = DEFAULT_CHECKPOINT_EVERY, say: Say = lambda _: None) -> tuple[BedArrays, dict[str, Any]]:
     """Settle ``settle_config``'s bed and write it to file ``target`` atomically; return
     its arrays and diagnostics (with wall_time_s, s, before a resume included).
 
@@ -130,7 +131,7 @@ def _usable(target: Path, bed_hash: str, say: Say) -> tuple[BedArrays, dict[str,
 
 
 def cached_bed(settle_config: SettleConfig, runs_dir: str | Path = "runs", *, say: Say = lambda _: None,
-               progress=None, resume: bool = False, checkpoint_every: float = 60.0) -> CachedBed:
+               progress=None, resume: bool = False, checkpoint_every: float = DEFAULT_CHECKPOINT_EVERY) -> CachedBed:
     """The shared bed of ``settle_config`` in runs_dir/beds/<bed hash>.nc: loaded when it
     is stored and sound, else settled and stored first (`settle_into`: from its settle
     checkpoint when one is there; ``resume`` and ``checkpoint_every`` as there).
@@ -161,7 +162,7 @@ def cached_bed(settle_config: SettleConfig, runs_dir: str | Path = "runs", *, sa
 
 
 def obtain_bed(config, runs_dir: str | Path = "runs", *, say: Say = lambda _: None,
-               progress=None, checkpoint_every: float = 60.0) -> StoredBed:
+               progress=None, checkpoint_every: float = DEFAULT_CHECKPOINT_EVERY) -> StoredBed:
     """Load the bed of run config ``config``.
 
     An inline ``[bed]`` spec is read from runs/beds/<bed hash>.nc, settled and stored

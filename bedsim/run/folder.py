@@ -36,6 +36,7 @@ from bedsim.run.callbacks import (
     WallClock,
     resume_point,
 )
+from bedsim.run import DEFAULT_CHECKPOINT_EVERY
 from bedsim.run.checkpoint import CHECKPOINT_NAME, load_checkpoint, read_checkpoint, writer_identity
 from bedsim.run.scene import Scene, build_scene
 from bedsim.run.simulation import Simulation
@@ -81,7 +82,7 @@ def _resumable(out_dir: Path, config) -> bool:
 
 
 def run_scene(config, out_dir: str | Path, *, overwrite: bool = False, resume: bool = False,
-              checkpoint_every: float = 60.0, runs_dir: str | Path = "runs",
+              checkpoint_every: float = DEFAULT_CHECKPOINT_EVERY, runs_dir: str | Path = "runs",
               say: Say = lambda _: None, progress=None, bed_progress=None,
               command: str | None = None) -> dict[str, Any]:
     """Run ``config`` (a RunConfig) into folder ``out_dir``; return the summary.
