@@ -164,3 +164,4 @@ def test_the_benchmark_compares_two_steps_from_one_state(small_bed):
     assert r["comparison"] == "sheltering"
     assert r["variant_ratio"] == pytest.approx(r["variant_wall_per_step_us"] / r["wall_per_step_us"], rel=1e-9)
     assert r["variant_moving_grains"] == r["moving_grains"]  # with no wakes to mark, sheltering changes no path
+

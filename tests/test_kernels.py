@@ -431,7 +431,8 @@ def test_cone_fit_finds_the_least_residual_of_nonnegative_normals(rng):
         for k in range(m):
             normals[k] = unit(rng.normal(size=3))
         target = rng.normal(size=3)
-        residual, lam = cone_fit(normals, m, target, chosen)
+        lam = np.empty(3)
+        residual = cone_fit(normals, m, target, chosen, lam)
         _, want = nnls(normals[:m].T, target)  # three normals suffice in 3-D (Caratheodory)
         # never below the optimum; above it by the round-off of the normal equations, which
         # grows as the square of the chosen normals' condition number: within the hold

@@ -4,7 +4,7 @@ The state: ``state`` (the structure of arrays and the physical parameters), ``fi
 (how each array and slot is declared, once), ``features``
 (the processes a scene compiles in), ``surface_flow`` (``SurfaceFlow``: the bed surface
 and the saltation-layer flow over it, with the run's tallies), ``jit`` (the one numba
-wrapper and its cache).
+wrapper and its cache), ``stack`` (fixed-size scratch arrays on a kernel's stack).
 
 The event core of a step's drift, one idea a module: ``geometry`` (periodic separations,
 contact times, drift lines), ``cells`` (the periodic cell grid), ``event_queue``

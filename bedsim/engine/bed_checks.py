@@ -9,6 +9,7 @@ from bedsim.engine.cells import fill_grid, make_grid, pairs_within
 from bedsim.engine.contacts import is_held
 from bedsim.engine.geometry import support_normals
 from bedsim.engine.jit import kernel
+from bedsim.engine.stack import stack_matrix, stack_vector
 
 
 def overlapping_pairs(pos, diameter, length_x, length_y, gap=0.0):
@@ -32,7 +33,7 @@ def overlapping_pairs(pos, diameter, length_x, length_y, gap=0.0):
     return pairs, overlap
 
 
-@kernel
+@kernel(allocates=True)
 def unheld_grains(pos, diameter, supports, length_x, length_y, tolerance):
     """Grains whose recorded supports cannot hold them under their submerged weight.
 
@@ -44,9 +45,9 @@ def unheld_grains(pos, diameter, supports, length_x, length_y, tolerance):
     n = diameter.shape[0]
     bad = np.empty(n, dtype=np.int64)
     nbad = 0
-    normals = np.empty((3, 3))
+    normals = stack_matrix(3, 3, np.float64)
     force = np.array([0.0, 0.0, -1.0])
-    chosen = np.empty(3, dtype=np.int64)
+    chosen = stack_vector(3, np.int64)
     for i in range(n):
         m = support_normals(pos, supports, i, length_x, length_y, normals)
         if not is_held(normals, m, force, tolerance, chosen):

@@ -19,6 +19,7 @@ import numpy as np
 
 from bedsim.engine.fields import Slot
 from bedsim.engine.jit import kernel
+from bedsim.engine.stack import stack_vector
 
 
 class Geometry(Slot):
@@ -106,6 +107,15 @@ def cell_remove(head, nxt, prv, cell, grain):
     cell[grain] = -1
 
 
+MAX_STRIP_LENGTH = 66
+"""Most cells along x of a strip that a kernel walks (1): a wake of at most 64
+diameters (``shelter.length``'s bound), over cells at least d_max long, and a cell
+either side. Kernels keep the strip's cells in a buffer on their stack of
+``STRIP_CELLS`` entries (``engine.stack``) and refuse a longer one."""
+STRIP_CELLS = 9 * MAX_STRIP_LENGTH
+"""Entries of the buffer of a strip's cells: 3 x 3 columns of MAX_STRIP_LENGTH (1)."""
+
+
 @kernel
 def streamwise_cells(c, dims, behind, ahead, out):
     """Fill ``out`` with the cells from ``behind`` cells upstream (-x) to ``ahead`` cells
@@ -184,7 +194,7 @@ def fill_grid(head, nxt, prv, cell, pos, active, geometry, dims):
             cell_insert(head, nxt, prv, cell, i, c)
 
 
-@kernel
+@kernel(allocates=True)
 def pairs_within(pos, radius, active, head, nxt, cell, geometry, dims, gap):
     """All pairs (i < j) of active grains whose surfaces are closer than ``gap`` (m).
 
@@ -193,7 +203,7 @@ def pairs_within(pos, radius, active, head, nxt, cell, geometry, dims, gap):
     lx, ly = geometry[Geometry.LX], geometry[Geometry.LY]
     out = np.empty((16, 2), dtype=np.int64)
     k = 0
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     for i in range(pos.shape[0]):
         if not active[i]:
             continue

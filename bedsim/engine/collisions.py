@@ -28,6 +28,7 @@ from bedsim.engine.enduring import plastic_group
 from bedsim.engine.geometry import drift_to, minimum_image, support_normals
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import repredict_around, schedule
+from bedsim.engine.stack import stack_matrix, stack_vector
 from bedsim.engine.state import (
     Counter,
     Momentum,
@@ -51,7 +52,7 @@ def hit_obstacle(g, p, i, nx, ny, nz, now):
     """
     un = g.vel[i, 0] * nx + g.vel[i, 1] * ny + g.vel[i, 2] * nz
     if un > p.plastic_speed:
-        n = np.empty(3)
+        n = stack_vector(3, np.float64)
         n[0] = nx
         n[1] = ny
         n[2] = nz
@@ -80,14 +81,17 @@ def strike_surface_grain(g, p, i, j, nx, ny, nz, now):
     un = g.vel[i, 0] * nx + g.vel[i, 1] * ny + g.vel[i, 2] * nz
     if un <= p.plastic_speed:
         return False
-    normals = np.empty((3, 3))
+    normals = stack_matrix(3, 3, np.float64)
     m = support_normals(g.pos, g.supports, j, g.geometry[Geometry.LX], g.geometry[Geometry.LY], normals)
-    n = np.empty(3)
+    n = stack_vector(3, np.float64)
     n[0] = nx
     n[1] = ny
     n[2] = nz
-    va = g.vel[i].copy()
-    ub = np.zeros(3)
+    va = stack_vector(3, np.float64)
+    for k in range(3):
+        va[k] = g.vel[i, k]
+    ub = stack_vector(3, np.float64)
+    ub[:] = 0.0
     if not impact_on_static(va, g.mass[i], g.mass[j], n, p.restitution, p.collision_model,
                             normals, m, p.impact_threshold, ub):
         return False
@@ -126,7 +130,7 @@ def collide_moving(g, p, i, j, t):
     ry = minimum_image(g.pos[j, 1] - g.pos[i, 1], g.geometry[Geometry.LY])
     rz = g.pos[j, 2] - g.pos[i, 2]
     dist = math.sqrt(rx * rx + ry * ry + rz * rz)
-    n = np.empty(3)
+    n = stack_vector(3, np.float64)
     n[0] = rx / dist
     n[1] = ry / dist
     n[2] = rz / dist

@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from bedsim.engine.jit import kernel
+from bedsim.engine.stack import stack_matrix, stack_vector
 
 MODEL_HEALD2004 = 0
 MODEL_NEWTON = 1
@@ -71,21 +72,22 @@ def collide_with_static(ua, n, restitution):
 
 
 @kernel
-def _solve_small(g, rhs, m):
-    """Solve the m x m (m <= 3) symmetric system g x = rhs; returns (x, ok)."""
-    x = np.zeros(3)
+def _solve_small(g, rhs, m, x):
+    """Solve the m x m (m <= 3) symmetric system g x = rhs into ``x`` (float64 (3,),
+    zero past m); returns whether it is solvable."""
+    x[:] = 0.0
     if m == 1:
         if g[0, 0] <= 1e-14:
-            return x, False
+            return False
         x[0] = rhs[0] / g[0, 0]
-        return x, True
+        return True
     if m == 2:
         det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
         if abs(det) <= 1e-12:
-            return x, False
+            return False
         x[0] = (rhs[0] * g[1, 1] - g[0, 1] * rhs[1]) / det
         x[1] = (g[0, 0] * rhs[1] - g[1, 0] * rhs[0]) / det
-        return x, True
+        return True
     a = g
     det = (
         a[0, 0] * (a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1])
@@ -93,9 +95,12 @@ def _solve_small(g, rhs, m):
         + a[0, 2] * (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0])
     )
     if abs(det) <= 1e-12:
-        return x, False
+        return False
+    b = stack_matrix(3, 3, np.float64)
     for c in range(3):
-        b = a.copy()
+        for r in range(3):
+            for q in range(3):
+                b[r, q] = a[r, q]
         for r in range(3):
             b[r, c] = rhs[r]
         x[c] = (
@@ -103,26 +108,29 @@ def _solve_small(g, rhs, m):
             - b[0, 1] * (b[1, 0] * b[2, 2] - b[1, 2] * b[2, 0])
             + b[0, 2] * (b[1, 0] * b[2, 1] - b[1, 1] * b[2, 0])
         ) / det
-    return x, True
+    return True
 
 
 @kernel
-def cone_fit(normals, m, target, chosen):
+def cone_fit(normals, m, target, chosen, best_lam):
     """Best non-negative combination of contact normals for a target vector.
 
     normals: float64 (K, 3) unit normals (rows 0..m-1 used); target: float64 (3,).
     Finds lambda >= 0 on a subset S of at most 3 normals minimising
     |sum_S lambda_k n_k - target| (Caratheodory: 3 suffice in 3-D), by enumerating the
-    subsets. chosen: int64 (3,) receives the indices of S (-1 padded).
-    Returns (residual, lambdas float64 (3,)).
+    subsets. chosen: int64 (3,) receives the indices of S (-1 padded), best_lam
+    (float64 (3,)) their lambdas (0 padded). Returns the residual.
     """
     best_res = math.sqrt(target[0] ** 2 + target[1] ** 2 + target[2] ** 2)
-    best_lam = np.zeros(3)
+    best_lam[:] = 0.0
     for k in range(3):
         chosen[k] = -1
-    idx = np.empty(3, dtype=np.int64)
-    g = np.zeros((3, 3))
-    rhs = np.zeros(3)
+    idx = stack_vector(3, np.int64)
+    g = stack_matrix(3, 3, np.float64)
+    g[:, :] = 0.0
+    lam = stack_vector(3, np.float64)
+    rhs = stack_vector(3, np.float64)
+    rhs[:] = 0.0
     for size in range(1, min(m, 3) + 1):
         # enumerate combinations of `size` indices out of m
         for a in range(m):
@@ -137,8 +145,7 @@ def cone_fit(normals, m, target, chosen):
                         for q in range(size):
                             nq = normals[idx[q]]
                             g[r, q] = nr[0] * nq[0] + nr[1] * nq[1] + nr[2] * nq[2]
-                    lam, ok = _solve_small(g, rhs, size)
-                    if not ok:
+                    if not _solve_small(g, rhs, size, lam):
                         continue
                     feasible = True
                     for r in range(size):
@@ -160,7 +167,7 @@ def cone_fit(normals, m, target, chosen):
                         for r in range(3):
                             best_lam[r] = lam[r] if r < size else 0.0
                             chosen[r] = idx[r] if r < size else -1
-    return best_res, best_lam
+    return best_res
 
 
 @kernel
@@ -173,13 +180,16 @@ def is_held(normals, m, force, tolerance, chosen):
     ``tolerance`` * |force|. chosen: int64 (3,) receives the carrying contacts (those
     with lambda_k > 0), -1 padded. Returns True when held.
     """
-    target = -force
+    target = stack_vector(3, np.float64)
+    for k in range(3):
+        target[k] = -force[k]
     fmag = math.sqrt(force[0] ** 2 + force[1] ** 2 + force[2] ** 2)
     if m == 0:
         for k in range(3):
             chosen[k] = -1
         return fmag == 0.0
-    res, lam = cone_fit(normals, m, target, chosen)
+    lam = stack_vector(3, np.float64)
+    res = cone_fit(normals, m, target, chosen, lam)
     for k in range(3):
         if chosen[k] >= 0 and lam[k] <= 0.0:
             chosen[k] = -1
@@ -203,9 +213,12 @@ def project_to_contacts(u, normals, m):
         # The projection onto the cone C = {v: v.n >= 0} is u minus the projection of u
         # onto the polar cone C° = {-sum mu n, mu >= 0}: v = u + sum mu n with
         # mu = argmin |u + sum mu n| over mu >= 0 (Moreau decomposition).
-        chosen = np.empty(3, dtype=np.int64)
-        target = -u
-        _, lam = cone_fit(normals, m, target, chosen)
+        chosen = stack_vector(3, np.int64)
+        target = stack_vector(3, np.float64)
+        for k in range(3):
+            target[k] = -u[k]
+        lam = stack_vector(3, np.float64)
+        cone_fit(normals, m, target, chosen, lam)
         for r in range(3):
             if chosen[r] >= 0:
                 for k in range(3):
@@ -233,8 +246,11 @@ def impact_on_static(ua, ma, mb, n, restitution, model, support_normals, m, disl
     rebounds by eq. 2.3, ``ub`` is zero, and the result is False.
     ua, ub, n: float64 (3,) (m/s; n from A to B); ma, mb (kg).
     """
-    va = ua.copy()
-    vb = np.zeros(3)
+    va = stack_vector(3, np.float64)
+    for k in range(3):
+        va[k] = ua[k]
+    vb = stack_vector(3, np.float64)
+    vb[:] = 0.0
     collide_mobile_pair(va, vb, ma, mb, n, restitution, model, False)
     if project_to_contacts(vb, support_normals, m) > dislodge_speed:
         for k in range(3):

@@ -22,6 +22,7 @@ from bedsim.engine.event_queue import queue_remove
 from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import note_events, repredict_around
+from bedsim.engine.stack import stack_matrix, stack_vector
 from bedsim.engine.state import (
     Counter,
     Momentum,
@@ -43,7 +44,7 @@ def touching_contacts(g, p, i, members, normals, owners):
     xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
     ri = 0.5 * g.diameter[i]
     m = 0
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     nc = neighbour_cells(g.cell[i], g.dims, nb)
     for q in range(nc):
         j = g.head[nb[q]]
@@ -149,7 +150,7 @@ def release_static(g, j):
         if s >= 0 and g.pos[s, 2] < g.pos[j, 2]:
             g.n_carried[s] -= 1
         g.supports[j, k] = NO_SUPPORT
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     m = neighbour_cells(g.cell[j], g.dims, nb)
     for q in range(m):
         k = g.head[nb[q]]
@@ -185,8 +186,8 @@ def resting_contact(g, p, i, now):
     g.counters[Counter.PLASTIC_CONTACTS] += 1
     # i's contacts with the bed, for the projection and the hold test: the group solve
     # changes velocities only
-    normals = np.empty((MAX_CONTACTS, 3))
-    owners = np.empty(MAX_CONTACTS, dtype=np.int64)
+    normals = stack_matrix(MAX_CONTACTS, 3, np.float64)
+    owners = stack_vector(MAX_CONTACTS, np.int64)
     m = static_contacts(g, p, i, normals, owners)
     if plastic_group(g, p, i, now) == 1:
         # alone: the exact projection onto its contacts with the bed
@@ -195,9 +196,9 @@ def resting_contact(g, p, i, now):
         g.momentum[Momentum.LOSS_BED] += p.momentum_scale * g.mass[i] * (before - g.vel[i, 0])
     speed = math.sqrt(g.vel[i, 0] ** 2 + g.vel[i, 1] ** 2 + g.vel[i, 2] ** 2)
     if speed <= p.plastic_speed and m > 0:
-        force = np.empty(3)
+        force = stack_vector(3, np.float64)
         hold_force(g, p, i, force)
-        chosen = np.empty(3, dtype=np.int64)
+        chosen = stack_vector(3, np.int64)
         if is_held(normals, m, force, p.hold_tolerance, chosen):
             deposit_during_drift(g, p, i, owners, chosen, now)
             g.counters[Counter.DEPOSITIONS] += 1

@@ -25,6 +25,7 @@ from bedsim.engine.jam import STUCK_MOTION
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import cross_cell, note_events, schedule
 from bedsim.engine.profile import S_EVENTS, tick, tock
+from bedsim.engine.stack import stack_vector
 from bedsim.engine.state import (
     Counter,
     EVENT_CELL,
@@ -102,8 +103,10 @@ def drift(g, p, duration):
             g.counters[Counter.PLANE_COLLISIONS] += 1
             if p.capture_on_plane:
                 g.pos[i, 2] = 0.0
-                owners = np.full(1, PLANE, dtype=np.int64)
-                chosen = np.array([0, -1, -1], dtype=np.int64)
+                owners = stack_vector(1, np.int64)
+                owners[0] = PLANE
+                chosen = stack_vector(3, np.int64)
+                chosen[0], chosen[1], chosen[2] = 0, -1, -1
                 deposit_during_drift(g, p, i, owners, chosen, t)
                 g.counters[Counter.DEPOSITIONS] += 1
                 deposited = True

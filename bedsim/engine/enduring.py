@@ -42,6 +42,7 @@ from bedsim.engine.contacts import ENERGY_TOLERANCE, MAX_CONTACTS
 from bedsim.engine.geometry import drift_to, minimum_image
 from bedsim.engine.jit import kernel
 from bedsim.engine.prediction import schedule
+from bedsim.engine.stack import stack_vector
 from bedsim.engine.state import (
     Counter,
     Momentum,
@@ -77,7 +78,7 @@ def list_contacts_of(g, p, i, flags, first, second, normal, count):
     listed from its other grain before any arithmetic, the step's costliest loop.)
     """
     lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     xi, yi, zi = g.pos[i, 0], g.pos[i, 1], g.pos[i, 2]
     ri = 0.5 * g.diameter[i]
     listed = 0
@@ -126,7 +127,7 @@ def kinetic_energy(g, grains, n):
     return total
 
 
-@kernel
+@kernel(allocates=True)
 def solve_contacts(g, p, first, second, normal, count):
     """Projected Gauss-Seidel over the contact list (see the module docstring).
 
@@ -180,7 +181,7 @@ def solve_contacts(g, p, first, second, normal, count):
     return sweeps
 
 
-@kernel
+@kernel(allocates=True)
 def resolve_enduring_contacts(g, p):
     """Before the drift: make every slow touching contact of the moving grains plastic,
     all at once. Returns the number of contacts solved."""
@@ -215,7 +216,7 @@ def gather_group(g, p, seed, t, members, flags, speed_limit2):
     which the caller clears. Touching: a surface gap within
     min(p.contact_gap, p.contact_gap_relative * sum of radii). Returns how many."""
     lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     drift_to(g, seed, t)
     members[0] = seed
     flags[seed] = True
@@ -246,7 +247,7 @@ def gather_group(g, p, seed, t, members, flags, speed_limit2):
     return size
 
 
-@kernel
+@kernel(allocates=True)
 def solve_group(g, p, members, size):
     """During the drift: solve the slow contacts of the group ``members[:size]`` from
     ``gather_group`` together (the module docstring), and clear its flags.
@@ -291,7 +292,7 @@ def plastic_group(g, p, i, now):
     are solved together (``solve_group``) and the members whose velocity
     changed, other than i, look again for their next event. Returns the size of the
     group; a group of 1 (i alone) is left to the caller."""
-    members = np.empty(MAX_GROUP, dtype=np.int64)
+    members = stack_vector(MAX_GROUP, np.int64)
     size = gather_group(g, p, i, now, members, g.scratch_flags, np.inf)
     if size == 1:
         g.scratch_flags[i] = False

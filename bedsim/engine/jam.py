@@ -15,6 +15,7 @@ from bedsim.engine.contacts import MAX_CONTACTS, is_held
 from bedsim.engine.deposition import deposit, hold_force, touching_contacts
 from bedsim.engine.enduring import MAX_GROUP, gather_group
 from bedsim.engine.jit import kernel
+from bedsim.engine.stack import stack_matrix, stack_vector
 from bedsim.engine.state import Counter, MOBILE
 
 STUCK_WINDOWS = 500
@@ -50,7 +51,7 @@ def deposit_members(g, p, cluster, size, members, jammed, normals, owners, chose
     return deposited
 
 
-@kernel
+@kernel(allocates=True)
 def deposit_slow_clusters(g, p, members):
     """Deposit jammed groups of slow grains that hold one another (docs/model.md: entrainment and deposition).
 
@@ -74,10 +75,10 @@ def deposit_slow_clusters(g, p, members):
     """
     n_mob = g.n_mobile[0]
     cluster = np.empty(MAX_GROUP, dtype=np.int64)
-    normals = np.empty((MAX_CONTACTS, 3))
-    owners = np.empty(MAX_CONTACTS, dtype=np.int64)
-    chosen = np.empty(3, dtype=np.int64)
-    force = np.empty(3)
+    normals = stack_matrix(MAX_CONTACTS, 3, np.float64)
+    owners = stack_vector(MAX_CONTACTS, np.int64)
+    chosen = stack_vector(3, np.int64)
+    force = stack_vector(3, np.float64)
     rest2 = p.plastic_speed * p.plastic_speed
     deposited = 0
     # events_in_step doubles as the "seen in this sweep" mark (reset at the next drift)

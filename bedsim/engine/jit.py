@@ -1,7 +1,20 @@
 """The one numba wrapper through which every compiled kernel of bedsim is built.
 
 Policy: ``cache=True``, ``nogil=True``, never ``fastmath`` (it deletes the NaN/Inf
-checks the stability tests rely on), never ``parallel`` together with ``cache``.
+checks the stability tests rely on), never ``parallel`` together with ``cache``, and
+no numba runtime unless the kernel says ``allocates=True``.
+
+The runtime counts references to arrays. A kernel compiled with it takes a reference
+to every array it is given on entry and drops it on exit, and the engine's kernels are
+given the whole state: 38 arrays of ``Grains``, and the flow's, each time. On the event
+path that was a fifth of a prediction's time (docs/performance.md: where a call's time
+goes). A kernel without the runtime passes the same arrays by pointer and counts
+nothing; it cannot make an array on the heap (``np.empty``: numba refuses to compile
+it), so the small scratch arrays of the event loop live on the kernel's stack
+(``engine.stack``), and only the kernels that need arrays of a size known at run time
+(the contact solves, the fluid's sorts) keep the runtime. Such a kernel may not hand
+back an array it was given (``tests/test_jit.py`` checks the sources). The arithmetic
+is the same either way, so every run is the same bit for bit.
 
 Numba keys a cached kernel on its own file only, so a kernel that calls into a changed
 module would load stale machine code. bedsim therefore caches under a folder named
@@ -40,10 +53,14 @@ numba.config.CACHE_DIR = _cache_dir()
 
 
 def kernel(function=None, **options):
-    """Compile ``function`` with bedsim's numba policy; usable as ``@kernel`` or ``@kernel()``."""
+    """Compile ``function`` with bedsim's numba policy; usable as ``@kernel`` or ``@kernel()``.
+
+    ``allocates=True``: compile with numba's runtime, for a kernel that makes arrays on
+    the heap (or calls numpy functions that do, or returns an array)."""
     options.setdefault("cache", True)
     options.setdefault("nogil", True)
     options.setdefault("error_model", "numpy")
+    options["_nrt"] = options.pop("allocates", False)
     if "fastmath" in options:
         raise ValueError("bedsim kernels never use fastmath")
 

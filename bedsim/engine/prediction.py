@@ -19,6 +19,7 @@ from bedsim.engine.event_queue import queue_set
 from bedsim.engine.geometry import drift_to, contact_time, minimum_image
 from bedsim.engine.jit import kernel
 from bedsim.engine.profile import S_EVENTS, S_PREDICT, S_QUEUE, book, tick
+from bedsim.engine.stack import stack_vector
 from bedsim.engine.state import EVENT_CELL, EVENT_NONE, EVENT_PLANE, MOBILE
 
 
@@ -38,7 +39,7 @@ def predict(g, p, i, now):
     best = np.inf
     partner = EVENT_NONE
     axis = 0
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     m = neighbour_cells(g.cell[i], g.dims, nb)
     for q in range(m):
         j = g.head[nb[q]]
@@ -125,7 +126,7 @@ def schedule(g, p, i, now):
 def repredict_around(g, p, i, now):
     """Every moving grain near grain ``i`` looks again for its next event after ``now``
     (s): i changed between static and moving, which their predictions assumed."""
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     m = neighbour_cells(g.cell[i], g.dims, nb)
     for q in range(m):
         k = g.head[nb[q]]

@@ -23,9 +23,17 @@ import math
 import numpy as np
 
 from bedsim.codes import MOBILE
-from bedsim.engine.cells import Geometry, cell_coordinates, streamwise_cells, wake_strip
+from bedsim.engine.cells import (
+    MAX_STRIP_LENGTH,
+    STRIP_CELLS,
+    Geometry,
+    cell_coordinates,
+    streamwise_cells,
+    wake_strip,
+)
 from bedsim.engine.geometry import minimum_image, periodic_offset
 from bedsim.engine.jit import kernel
+from bedsim.engine.stack import stack_vector
 from bedsim.engine.surface import flag
 
 
@@ -59,7 +67,9 @@ def exposure_at(pos, diameter, in_play, head, nxt, cell, geometry, dims, target,
         return 1.0
     lx, ly = geometry[Geometry.LX], geometry[Geometry.LY]
     reach = int(math.ceil(shelter_length * d_max / geometry[Geometry.HX]))
-    cells = np.empty(4 * (reach + 1), dtype=np.int64)
+    if min(reach + 1, dims[0]) > MAX_STRIP_LENGTH:
+        raise ValueError("a wake longer than cells.MAX_STRIP_LENGTH cells")
+    cells = stack_vector(STRIP_CELLS, np.int64)
     xp, yp = pos[target, 0], pos[target, 1]
     zp = pos[target, 2] + height * 0.5 * diameter[target]
     c = cell[target]
@@ -113,7 +123,9 @@ def mark_wake(g, f, source):
         return
     d = g.diameter[source]
     reach = int(math.ceil(f.shelter_length * d / g.geometry[Geometry.HX]))
-    cells = np.empty(9 * (reach + 1), dtype=np.int64)
+    if min(reach + 1, g.dims[0]) > MAX_STRIP_LENGTH:
+        raise ValueError("a wake longer than cells.MAX_STRIP_LENGTH cells")
+    cells = stack_vector(STRIP_CELLS, np.int64)
     lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     xs, ys, zs = g.pos[source, 0], g.pos[source, 1], g.pos[source, 2]
     lift = 0.5 * f.exposure_height

@@ -20,6 +20,7 @@ from bedsim.engine.enduring import resolve_enduring_contacts
 from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.jit import kernel
+from bedsim.engine.stack import stack_vector
 from bedsim.engine.state import Counter, MOBILE, Momentum
 
 
@@ -33,7 +34,8 @@ def kick_all(g, p, h):
     The streamwise momentum the drag gives the grains is added to g.momentum[Momentum.SUPPLY]
     (weight has no streamwise part, so the whole change of u_x is drag).
     """
-    uf = np.zeros(3)
+    uf = stack_vector(3, np.float64)
+    uf[:] = 0.0
     supply = 0.0
     for k in range(g.n_mobile[0]):
         i = g.mobile[k]
@@ -78,7 +80,7 @@ def release(g, first, candidates, n_wanted):
     grid. Returns (grains released, candidates used).
     """
     lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     placed = 0
     c_used = 0
     while placed < n_wanted and c_used < candidates.shape[0]:

@@ -27,11 +27,12 @@ import math
 
 import numpy as np
 
-from bedsim.engine.cells import Geometry, cell_coordinates, streamwise_cells
+from bedsim.engine.cells import MAX_STRIP_LENGTH, STRIP_CELLS, Geometry, cell_coordinates, streamwise_cells
 from bedsim.engine.contacts import MAX_CONTACTS, cone_fit, is_held
 from bedsim.engine.deposition import static_contacts
 from bedsim.engine.geometry import minimum_image
 from bedsim.engine.jit import kernel
+from bedsim.engine.stack import stack_matrix, stack_vector
 from bedsim.engine.state import STATIC
 
 UNBOUNDED_TOLERANCE = 1e-9
@@ -53,9 +54,10 @@ def streamwise_hold_range(normals, m, weight, tolerance):
     lies inside the whole cone, so each such a is held and the ends are among them).
     Returns (inf, -1) when no push a >= 0 is held.
     """
-    force = np.zeros(3)
+    force = stack_vector(3, np.float64)
+    force[:] = 0.0
     force[2] = -weight
-    chosen = np.empty(3, dtype=np.int64)
+    chosen = stack_vector(3, np.int64)
     lo = np.inf
     hi = -1.0
     if is_held(normals, m, force, tolerance, chosen):
@@ -81,9 +83,11 @@ def streamwise_hold_range(normals, m, weight, tolerance):
             lo = min(lo, a)
             hi = max(hi, a)
     if hi >= 0.0:
-        target = np.zeros(3)
+        target = stack_vector(3, np.float64)
+        target[:] = 0.0
         target[0] = -1.0
-        residual, _ = cone_fit(normals, m, target, chosen)
+        lam = stack_vector(3, np.float64)
+        residual = cone_fit(normals, m, target, chosen, lam)
         if residual <= UNBOUNDED_TOLERANCE:
             hi = np.inf
     return lo, hi
@@ -94,8 +98,8 @@ def hold_range(g, p, i):
     """(a_lo, a_hi) (m/s^2): the streamwise drag accelerations under which the static
     contacts of grain ``i`` (and the plane) hold it, per ``streamwise_hold_range``;
     drag per unit fluid mass of the grain's volume outside that range entrains it."""
-    normals = np.empty((MAX_CONTACTS, 3))
-    owners = np.empty(MAX_CONTACTS, dtype=np.int64)
+    normals = stack_matrix(MAX_CONTACTS, 3, np.float64)
+    owners = stack_vector(MAX_CONTACTS, np.int64)
     m = static_contacts(g, p, i, normals, owners)
     return streamwise_hold_range(normals, m, -p.buoyancy[2] * p.inertia, p.hold_tolerance)
 
@@ -125,7 +129,9 @@ def flag_downstream(g, f, c):
     sheltering): c came, went or began or ceased to cast a wake."""
     if f.features.sheltering is not None and f.shelter_length > 0.0:
         reach = int(math.ceil(f.shelter_length * g.diameter[c] / g.geometry[Geometry.HX]))
-        cells = np.empty(9 * (reach + 2), dtype=np.int64)
+        if min(reach + 2, g.dims[0]) > MAX_STRIP_LENGTH:
+            raise ValueError("a wake longer than cells.MAX_STRIP_LENGTH cells")
+        cells = stack_vector(STRIP_CELLS, np.int64)
         m = streamwise_cells(g.cell[c], g.dims, 1, reach, cells)
         for q in range(m):
             j = g.head[cells[q]]
@@ -224,7 +230,7 @@ def rebuild_surface(g, f):
         set_surface(g, f, i, is_surface_grain(g, f, i))
 
 
-@kernel
+@kernel(allocates=True)
 def sort_by_height(g, f):
     """Order f.by_height (positions in the surface list) by grain height, when stale."""
     if not f.surface_dirty[0]:

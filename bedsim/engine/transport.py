@@ -36,7 +36,6 @@ from bedsim.engine.cells import Geometry, neighbour_cells
 from bedsim.engine.deposition import release_static
 from bedsim.engine.drift import drift
 from bedsim.engine.enduring import resolve_enduring_contacts
-from bedsim.engine.surface_flow import Accumulator
 from bedsim.engine.fields import Slot
 from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.jit import kernel
@@ -54,9 +53,11 @@ from bedsim.engine.profile import (
     tock,
 )
 from bedsim.engine.shelter import exposure_at, mark_previous_wakes, mark_wakes, update_mobile_exposures
+from bedsim.engine.stack import stack_vector
 from bedsim.engine.state import Counter, MOBILE, STATIC
 from bedsim.engine.step import kick_all
 from bedsim.engine.surface import flag, flag_downstream, hold_range, rebuild_surface, refresh_column, sort_by_height
+from bedsim.engine.surface_flow import Accumulator
 
 HOLD_MARGIN = 1.0 + 1e-6
 """A push beyond the hold range by less than this factor does not entrain (1): the
@@ -69,7 +70,7 @@ def mark_around(g, p, f, c):
     the grains downstream new exposures, and the grains below it (whose cover and
     load it changed) a new look at whether they are surface grains."""
     refresh_column(g, f, c)
-    nb = np.empty(27, dtype=np.int64)
+    nb = stack_vector(27, np.int64)
     m = neighbour_cells(g.cell[c], g.dims, nb)
     for q in range(m):
         j = g.head[nb[q]]
@@ -126,7 +127,7 @@ def prepare(g, p, f):
         mark_wakes(g, f)
 
 
-@kernel
+@kernel(allocates=True)
 def flow_and_entrainment(g, p, f):
     """Drag on every grain that feels the flow; U_s and h_s from it (eq. 2.4) when the
     flow is coupled (f.features.coupled_flow; otherwise only the drag on the static
