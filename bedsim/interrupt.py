@@ -27,7 +27,8 @@ from contextlib import contextmanager
 
 import typer
 
-__all__ = ["Interrupted", "stops_cleanly", "requested", "check", "on_interrupt", "install_handlers"]
+__all__ = ["Interrupted", "stops_cleanly", "requested", "check", "on_interrupt", "install_handlers",
+           "request", "forget"]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 """The signals that ask bedsim to stop cleanly."""
@@ -86,6 +87,18 @@ def install_handlers(worker: bool = False) -> None:
         return
     for signum in SIGNALS:
         signal.signal(signum, _handler)
+
+
+def request(signum: int) -> None:
+    """Ask for a clean stop as signal ``signum`` would, from code: a sweep's stop event
+    on a dask worker (``sweep.execute``), where no signal reaches the run."""
+    if not _received:
+        _received.append(signum)
+
+
+def forget() -> None:
+    """Drop a stop asked for: a dask worker's next sweep starts afresh."""
+    _received.clear()
 
 
 def requested() -> int | None:

@@ -1,6 +1,7 @@
 """The fault matrix on a dask.distributed LocalCluster: a worker killed in the middle of a
-sweep (the sweep completes, its runs bit for bit the in-process sweep's), and a worker
-with several threads, which runs its runs one at a time (docs/reliability.md)."""
+sweep (the sweep completes, its runs bit for bit the in-process sweep's), a worker
+with several threads, which runs its runs one at a time, and a sweep interrupted while
+its runs go on the cluster, which stops them (docs/reliability.md)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,10 @@ import signal
 import time
 from pathlib import Path
 
+import netCDF4
 import pytest
 
-from fault_helpers import assert_same_sweep, finish, start, tiny_sweep_toml, wait_until
+from fault_helpers import assert_same_sweep, bedsim_lines, finish, send, start, tiny_sweep_toml, wait_until
 
 pytestmark = pytest.mark.contract
 
@@ -23,6 +25,18 @@ def _sweep_on(cluster, workdir: Path):
     """Start the tiny sweep into workdir/cut on ``cluster``."""
     (workdir / "sweep.toml").write_text(tiny_sweep_toml("cut"))
     return start(["sweep", "sweep.toml", "--scheduler", cluster.scheduler_address], workdir)
+
+
+def _a_record_in(folder: Path) -> bool:
+    """Whether some run.nc in ``folder`` holds a record yet (read while it is written)."""
+    for path in folder.glob("*/run.nc"):
+        try:
+            with netCDF4.Dataset(path) as data:
+                if len(data.dimensions["time"]) > 0:
+                    return True
+        except (OSError, KeyError):
+            continue
+    return False
 
 
 @pytest.fixture
@@ -53,4 +67,28 @@ def test_a_worker_with_two_threads_runs_one_run_at_a_time_and_gives_the_same_run
         started = time.monotonic()
         done = finish(_sweep_on(cluster, workdir), timeout=600)
     assert done.returncode == 0, (done.stderr, time.monotonic() - started)
+    assert_same_sweep(workdir / "cut", reference_sweep)
+
+
+def test_an_interrupted_sweep_stops_its_runs_on_the_cluster_and_a_rerun_finishes_it_bit_for_bit(
+        workdir: Path, reference_sweep: Path, capfd) -> None:
+    # no signal reaches a run on a cluster: the sweep sets its stop event, and each run
+    # stops at the step under way with a checkpoint; the workers stay up for the next sweep
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        pids = sorted(client.run(os.getpid).values())
+        process = _sweep_on(cluster, workdir)
+        wait_until(lambda: _a_record_in(workdir / "cut"), "a run to write a record")
+        send(process, signal.SIGINT)
+        stopped = finish(process, timeout=120)
+        lines = [line for line in bedsim_lines(stopped.stderr) if "interrupted" in line]
+        assert stopped.returncode == 130, stopped.stderr
+        assert len(lines) == 1 and "Traceback" not in stopped.stderr, stopped.stderr
+        assert "interrupted by SIGINT: sweep cut stopped with" in lines[0]
+        assert "of 2 runs finished" in lines[0] and "checkpoint.npz written" in lines[0], lines[0]
+        assert "2 of 2 runs finished" not in lines[0]
+        assert sorted(client.run(os.getpid).values()) == pids  # the same workers, still up
+        rerun = finish(_sweep_on(cluster, workdir), timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    assert "bedsim: resuming " in capfd.readouterr().err  # said by the workers, children of this process
     assert_same_sweep(workdir / "cut", reference_sweep)

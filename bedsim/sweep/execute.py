@@ -65,6 +65,8 @@ SWEEP_FILE = "sweep.toml"
 SUMMARY_FILE = "summary.json"
 """What a finished run leaves in its folder."""
 
+STOP_POLL_S = 0.25
+"""Seconds between a dask-run's looks at its sweep's stop event (``_stopped_by``)."""
 PARENT_POLL_S = 1.0
 """How often a local worker checks that the sweep that started it still runs (s)."""
 
@@ -182,14 +184,18 @@ def _say_to_stderr(message: str) -> None:
 
 
 def _run_one(config: RunConfig, out_dir: str, runs_dir: str, cwd: str,
-             say: Say = _say_to_stderr) -> tuple[str, Any]:
+             say: Say = _say_to_stderr, stop_event: str | None = None) -> tuple[str, Any]:
     """Run (or resume, or read back) one run of a sweep; in a worker or in this process.
 
     Returns ("done", summary), ("failed", one-line message): a BedsimError is passed
     back as its message, since not every error class survives pickling; or
     ("interrupted", what was kept) after a SIGINT or SIGTERM (the run then stopped at
-    the step under way with a checkpoint, or was not started).
+    the step under way with a checkpoint, or was not started). stop_event: on a dask
+    worker, the name of the sweep's stop event (``_stopped_by``).
     """
+    if stop_event is not None:
+        with _stopped_by(stop_event):
+            return _run_one(config, out_dir, runs_dir, cwd, say)
     if interrupt.requested() is not None:
         return "interrupted", "not started"
     try:
@@ -203,6 +209,37 @@ def _run_one(config: RunConfig, out_dir: str, runs_dir: str, cwd: str,
         return "failed", str(error)
     except Interrupted as stop:
         return "interrupted", stop.where
+
+
+@contextmanager
+def _stopped_by(name: str) -> Iterator[None]:
+    """On a dask worker, inside: the sweep's stop event ``name`` (a dask.distributed
+    Event, set when the sweep is interrupted) stops the run as a SIGTERM would, at the
+    step under way with a checkpoint; set already, the run does not start. No signal
+    reaches a run on a cluster. A stop left from an earlier sweep is forgotten."""
+    from dask.distributed import Event
+
+    event = Event(name)
+    if event.is_set():
+        interrupt.request(signal.SIGTERM)
+        yield
+        return
+    interrupt.forget()
+    done = threading.Event()
+
+    def watch() -> None:
+        while not done.is_set():
+            if event.wait(timeout=STOP_POLL_S):
+                interrupt.request(signal.SIGTERM)
+                return
+
+    watcher = threading.Thread(target=watch, name="bedsim-stop-watch", daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        done.set()
+        watcher.join()
 
 
 def _watch_parent(parent: int) -> None:
@@ -272,12 +309,22 @@ def _on_dask(pending: Sequence[SweptRun], client, runs_dir: Path, cwd: str) -> R
     """The runs submitted through dask.distributed ``client``, as they finish."""
     from dask.distributed import as_completed as dask_completed
 
+    from dask.distributed import Event
+
     token = uuid.uuid4().hex[:8]
+    stop = Event(f"bedsim-stop-{token}", client=client)
     futures = {client.submit(_run_one, run.config, str(run.out_dir.resolve()), str(runs_dir), cwd,
-                             key=f"bedsim-run-{run.run_id}-{token}", pure=False): run
+                             stop_event=stop.name, key=f"bedsim-run-{run.run_id}-{token}", pure=False): run
                for run in pending}
-    for future in dask_completed(list(futures)):
-        yield futures[future], future.result()
+
+    def pass_on(signum: int) -> None:
+        """The sweep was interrupted: set the stop event, from a thread of its own (the
+        handler runs between two bytecodes of this one, which may be waiting on dask)."""
+        threading.Thread(target=stop.set, name="bedsim-stop", daemon=True).start()
+
+    with interrupt.on_interrupt(pass_on):
+        for future in dask_completed(list(futures)):
+            yield futures[future], future.result()
 
 
 def _obtain_beds(pending: Sequence[SweptRun], runs_dir: Path, say: Say, progress) -> list[StoredBed]:
