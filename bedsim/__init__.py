@@ -22,7 +22,8 @@ points), ``progress`` (progress bars), ``provenance`` (the source and history of
 files), ``textformat`` (values written briefly), ``vtk_export`` (ParaView files),
 ``digests`` (six short runs' digests, to show an engine change moved nothing), and the
 benchmarks of ``make bench``: ``bench``, ``bench_contacts``, ``bench_transport``,
-``bench_profile``, ``bench_yade`` (and ``bench_scaling``, docs/scaling.md).
+``bench_profile``, ``bench_yade`` (and ``bench_scaling``, docs/scaling.md; ``bench_ab``,
+this engine against another commit's, in turns).
 """
 
 import os
