@@ -69,8 +69,7 @@ def _handler(signum: int, frame) -> None:
 def _worker_handler(signum: int, frame) -> None:
     """In a sweep's worker: remember the first SIGTERM; later ones change nothing (the
     worker exits at once only when its parent is gone, see ``sweep.execute``)."""
-    if not _received:
-        _received.append(signum)
+    request(signum)
 
 
 def install_handlers(worker: bool = False) -> None:

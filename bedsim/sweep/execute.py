@@ -307,9 +307,8 @@ def _dask_client(address: str):
 
 def _on_dask(pending: Sequence[SweptRun], client, runs_dir: Path, cwd: str) -> Results:
     """The runs submitted through dask.distributed ``client``, as they finish."""
-    from dask.distributed import as_completed as dask_completed
-
     from dask.distributed import Event
+    from dask.distributed import as_completed as dask_completed
 
     token = uuid.uuid4().hex[:8]
     stop = Event(f"bedsim-stop-{token}", client=client)
