@@ -3,6 +3,8 @@
 A write that is killed or fails part-way leaves nothing at the target path (at most a
 hidden ``.<name>.<random>.tmp`` beside it, removed on any Python-level failure), and a
 reader never sees a half-written file, because `os.replace` within one folder is atomic.
+The file's bytes are flushed to disk before the rename and the folder's entry after it,
+so a power loss leaves the old file or the complete new one, never an empty name.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from pathlib import Path
 
 from bedsim.pause import pause_point
 
-__all__ = ["atomic_output", "write_text_atomic", "temporary_beside", "is_leftover", "remove_leftovers"]
+__all__ = ["atomic_output", "write_text_atomic", "temporary_beside", "is_leftover", "remove_leftovers",
+           "fsync_folder"]
 
 
 _TOKEN_HEX = 12
@@ -55,6 +58,22 @@ def _fsync_file(path: Path) -> None:
         os.close(fd)
 
 
+def fsync_folder(folder: Path) -> None:
+    """Flush ``folder``'s entries to disk, so that a rename or a new file in it survives
+    a power loss (a rename is atomic at once, but durable only once its folder is
+    flushed). A file system that cannot flush a folder (some network ones) is let be."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 @contextmanager
 def atomic_output(path: str | os.PathLike[str], *, keep_suffix: bool = False,
                   rename_pause: str = "atomic-rename") -> Iterator[Path]:
@@ -77,6 +96,7 @@ def atomic_output(path: str | os.PathLike[str], *, keep_suffix: bool = False,
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
+    fsync_folder(target.parent)
 
 
 def write_text_atomic(path: str | os.PathLike[str], text: str, *, rename_pause: str = "atomic-rename") -> None:

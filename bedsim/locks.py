@@ -8,13 +8,23 @@ process is never stale: the next process simply gets it. The holder removes the 
 when it lets go (a killed one leaves it, harmless); a process that locked a file
 removed meanwhile sees that it is gone and tries again, so two processes never hold
 two files of one name.
-Locks are advisory and local to one machine (flock over NFS is not guaranteed).
+The file names the holder as ``<pid> on <host>``, since a shared folder may be seen
+from several machines.
+
+Over a network file system: Linux clients turn a flock into a lock on the whole file
+that the server keeps (NFSv4, or NFSv3 with its lock daemon), so processes on different
+machines exclude each other there too, and the lock of a machine that died is dropped
+when its lease runs out (NFSv4: 90 s by default). A file system that keeps no locks
+(an NFS mount with ``nolock``, some FUSE ones) refuses the flock; bedsim then stops with
+one line naming the lock file, since it could not keep two writers apart.
 """
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import os
+import socket
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -40,21 +50,34 @@ def is_lock_file(path: Path) -> bool:
     return path.name == FOLDER_LOCK or (path.name.startswith(".") and path.name.endswith(".lock"))
 
 
+_BUSY = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EACCES)
+"""What flock (or its network emulation) answers while another process holds the lock."""
+
+
 def _holder(fd: int) -> str:
-    """'process <pid>' of the lock file open at ``fd``, or 'another process'."""
+    """'process <pid> on <host>' of the lock file open at ``fd``, or 'another process'."""
     try:
-        text = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+        text = os.pread(fd, 256, 0).decode("utf-8", "replace").strip()
     except OSError:
         text = ""
-    return f"process {text}" if text.isdigit() else "another process"
+    pid, _, host = text.partition(" on ")
+    if not pid.isdigit():
+        return "another process"
+    return f"process {pid} on {host}" if host else f"process {pid}"
 
 
-def _try_lock(fd: int) -> bool:
-    """Take the exclusive flock on ``fd`` if free; True when taken."""
+def _try_lock(fd: int, path: Path) -> bool:
+    """Take the exclusive flock on ``fd`` (the file ``path``) if free; True when taken.
+    BedsimError (one line) when the file system keeps no locks."""
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return False
+    except OSError as error:
+        if error.errno in _BUSY:
+            return False
+        os.close(fd)
+        raise BedsimError(f"cannot lock {path}: {error.strerror or error} (the file system keeps "
+                          f"no locks, so bedsim cannot keep two writers apart there: use a local "
+                          f"folder, or a network mount with locking)") from None
     return True
 
 
@@ -67,9 +90,9 @@ def _open(path: Path) -> int:
 
 
 def _mark_held(fd: int) -> None:
-    """Write this process's pid into the held lock file."""
+    """Write this process's pid and host into the held lock file."""
     os.ftruncate(fd, 0)
-    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    os.pwrite(fd, f"{os.getpid()} on {socket.gethostname()}\n".encode(), 0)
 
 
 def _same_file(fd: int, path: Path) -> bool:
@@ -90,7 +113,7 @@ def _held(path: Path, on_busy: Callable[[str, bool], None]) -> Iterator[None]:
     first = True
     while True:
         fd = _open(path)
-        if _try_lock(fd) and _same_file(fd, path):
+        if _try_lock(fd, path) and _same_file(fd, path):
             break
         holder = _holder(fd)
         os.close(fd)

@@ -208,6 +208,35 @@ def test_write_text_atomic_replaces_and_leaves_no_temporaries(tmp_path: Path) ->
     assert [p.name for p in tmp_path.iterdir()] == ["a.toml"]
 
 
+def test_an_atomic_write_flushes_the_file_before_its_rename_and_the_folder_after(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Durable as well as atomic: the bytes reach the disk before the name points at
+    them, and the folder entry after the rename (else a power loss can leave the old
+    file, or an empty name, after a write that returned)."""
+    import os
+
+    import bedsim.atomic as atomic
+
+    events: list[tuple[str, str]] = []
+    real_fsync, real_replace = os.fsync, os.replace
+
+    def fsync(fd: int) -> None:
+        events.append(("fsync", os.readlink(f"/proc/self/fd/{fd}")))
+        real_fsync(fd)
+
+    def replace(source, target) -> None:
+        events.append(("rename", str(target)))
+        real_replace(source, target)
+
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
+    monkeypatch.setattr(atomic.os, "replace", replace)
+    target = tmp_path / "a.toml"
+    write_text_atomic(target, "x = 1\n")
+    assert [kind for kind, _ in events] == ["fsync", "rename", "fsync"]
+    assert Path(events[0][1]).name.startswith(".a.toml.")
+    assert events[1][1] == str(target) and events[2][1] == str(tmp_path)
+
+
 def test_only_the_temporaries_of_killed_writes_of_a_file_are_its_leftovers(tmp_path: Path) -> None:
     target = tmp_path / "a.toml"
     with pytest.raises(KeyboardInterrupt), atomic_output(target) as temporary:
