@@ -45,7 +45,10 @@ ShelterLength = Annotated[
     float, typer.Option("--shelter-length", help="Wake length of the series' runs (grain diameters).")
 ]
 BedSeed = Annotated[
-    int, typer.Option("--bed-seed", help="The bed whose runs the sensitivities compare (its seed).")
+    list[int] | None,
+    typer.Option("--bed-seed", show_default=f"{PAPER_BED_SEED}, the paper bed",
+                 help="The bed whose runs the sensitivities compare (its seed); give it again "
+                      "for several beds, whose mean each value's phi then is."),
 ]
 RunDir = Annotated[Path, typer.Argument(help="A run folder written by bedsim run.")]
 
@@ -117,11 +120,12 @@ def plot_sensitivity(
     by: Annotated[str, typer.Option("--by", help="The parameter: restitution or shelter_length.")],
     restitution: Restitution = 0.5,
     shelter_length: ShelterLength = 8.0,
-    bed_seed: BedSeed = PAPER_BED_SEED,
+    bed_seed: BedSeed = None,
     overwrite: Overwrite = False,
 ) -> None:
-    """phi against tau*, one line per value of --by over one bed, the other parameter
-    held at its given value."""
+    """phi against tau*, one line per value of --by over one bed (or the mean over the
+    beds of several --bed-seed, with its standard error across them), the other
+    parameter held at its given value."""
     from bedsim.plot.figures import sensitivity_figure
     from bedsim.report.series import PARAMETERS, series_points
 
@@ -132,10 +136,12 @@ def plot_sensitivity(
     held = {"restitution": restitution, "shelter_length": shelter_length}
     held.pop(by)
     values = sorted({round(float(v), 9) for v in table[by].values})
-    lines = {value: series_points(table, bed_seeds=[bed_seed], **held, **{by: value}) for value in values}
+    seeds = bed_seed or [PAPER_BED_SEED]
+    lines = {value: series_points(table, bed_seeds=seeds, **held, **{by: value}) for value in values}
     lines = {value: points for value, points in lines.items() if points}
     if not lines:
-        raise BedsimError(f"{' '.join(map(str, series))}: no run over the bed of seed {bed_seed} "
+        beds = f"the bed of seed {seeds[0]}" if len(seeds) == 1 else f"the beds of seeds {', '.join(map(str, seeds))}"
+        raise BedsimError(f"{' '.join(map(str, series))}: no run over {beds} "
                           f"with {', '.join(f'{k} {v:g}' for k, v in held.items())}")
     _save(sensitivity_figure(lines, by), out)
 
@@ -196,7 +202,7 @@ def report_command(
     ] = None,
     restitution: Restitution = 0.5,
     shelter_length: ShelterLength = 8.0,
-    bed_seed: BedSeed = PAPER_BED_SEED,
+    bed_seed: BedSeed = None,
     overwrite: Overwrite = False,
 ) -> None:
     """The Markdown report of collected series: phi against tau* with its error over the
@@ -208,7 +214,7 @@ def report_command(
         check_output_file(out, overwrite)
     try:
         text = series_report(_series(series), restitution=restitution, shelter_length=shelter_length,
-                             bed_seed=bed_seed)
+                             bed_seed=bed_seed or [PAPER_BED_SEED])
     except ValueError as error:
         raise BedsimError(f"{' '.join(map(str, series))}: {error}") from None
     if out is None:

@@ -105,6 +105,21 @@ def test_plot_and_report_commands_write_their_files(tmp_path: Path) -> None:
     assert "| 0.1 | 0 | 0.022 | 0.002 (2) |" in result.stdout
 
 
+def test_sensitivities_over_several_beds_take_the_beds_run_at_every_value(tmp_path: Path) -> None:
+    series = series_file(tmp_path / "s.nc")
+    one = invoke("report", str(series))
+    several = invoke("report", str(series), "--bed-seed", str(PAPER_SEED), "--bed-seed", "1")
+    assert_ran(one)
+    assert_ran(several)
+    heading = f"### Sensitivity to restitution (shelter_length = 8; bed seed {PAPER_SEED})"
+    assert heading in one.stdout and heading in several.stdout, "Rn 0.2 was run over the paper bed only"
+    assert one.stdout == several.stdout
+    figure = tmp_path / "f11.png"
+    assert_ran(invoke("plot", "sensitivity", str(series), "--by", "restitution", "--bed-seed", str(PAPER_SEED),
+                      "--bed-seed", "1", "-o", str(figure)))
+    assert figure.read_bytes()[:8] == PNG_MAGIC
+
+
 @pytest.mark.parametrize(("args", "fragments"), [
     (["plot", "sensitivity", "{series}", "--by", "density", "-o", "{out}"],
      ("--by density", "restitution, shelter_length")),
@@ -115,6 +130,8 @@ def test_plot_and_report_commands_write_their_files(tmp_path: Path) -> None:
     (["plot", "timeseries", "{folder}", "-o", "{out}"], ("run.nc", "does not exist")),
     (["plot", "trajectory", "{folder}", "-o", "{out}"], ("trajectories.nc", "tracked no grain")),
     (["report", "{config}"], ("not a readable netCDF file",)),
+    (["plot", "sensitivity", "{series}", "--by", "restitution", "--bed-seed", "5", "--bed-seed", "6", "-o", "{out}"],
+     ("no run over the beds of seeds 5, 6",)),
 ])
 def test_bad_input_is_refused_in_one_line_and_nothing_is_written(tmp_path: Path, args, fragments) -> None:
     names = {"series": series_file(tmp_path / "s.nc"), "missing": tmp_path / "none.nc",

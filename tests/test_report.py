@@ -98,6 +98,22 @@ def test_sensitivity_compares_the_values_at_common_tau_star_over_one_bed() -> No
         sensitivity(table(rows), "density", {}, PAPER_SEED)
 
 
+def test_sensitivity_over_several_beds_is_the_mean_over_the_beds_run_at_every_value() -> None:
+    rows = [(0.1, 0.2, 8.0, 7, 0.02), (0.1, 0.2, 8.0, 8, 0.04), (0.1, 0.2, 8.0, 9, 0.9),
+            (0.1, 0.7, 8.0, 7, 0.05), (0.1, 0.7, 8.0, 8, 0.07),  # bed 9 not run at Rn 0.7: left out
+            (0.2, 0.2, 8.0, 7, 0.1), (0.2, 0.7, 8.0, 8, 0.3)]  # 0.2: no bed run at both values
+    (row,) = sensitivity(table(rows), "restitution", {"shelter_length": 8.0}, [7, 8, 9])
+    assert row.tau_star == 0.1 and row.beds == (7, 8)
+    assert row.phi == pytest.approx({0.2: 0.03, 0.7: 0.06})
+    assert row.errors == pytest.approx({0.2: 0.01, 0.7: 0.01})
+    assert row.spread == pytest.approx(0.03 / 0.045) and row.ratio == pytest.approx(2.0)
+    (one,) = sensitivity(table(rows), "restitution", {"shelter_length": 8.0}, 7)
+    assert one.phi == {0.2: 0.02, 0.7: 0.05} and math.isnan(one.errors[0.2]) and one.beds == (7,)
+    text = series_report(table(rows + [(0.1, 0.5, 8.0, 7, 0.03), (0.1, 0.5, 8.0, 8, 0.05)]), bed_seed=[7, 8, 9])
+    assert "### Sensitivity to restitution (shelter_length = 8; mean of beds 7, 8)" in text
+    assert "| 0.1 | 0.03 ± 0.01 | 0.04 ± 0.01 | 0.06 ± 0.01 | 69 % | 2 | 2 |" in text
+
+
 def test_the_report_states_threshold_slope_ratios_and_sensitivities() -> None:
     taus = (0.03, 0.05, 0.1, 0.3, 0.45, 0.6)
     rows = [(t, 0.5, 8.0, seed, power_law(t) if t > 0.05 else 0.0) for t in taus for seed in (PAPER_SEED, 1)]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import xarray as xr
@@ -182,41 +182,58 @@ def law_ratios(points: Sequence[SeriesPoint], names: Iterable[str] | None = None
 
 @dataclass(frozen=True)
 class Sensitivity:
-    """phi at one tau* for each value of a swept parameter, over one bed.
+    """phi at one tau* for each value of a swept parameter, over one bed or several.
 
-    tau_star (1); phi: phi by parameter value (1); spread: (max - min) / mean of those
-    phi (1), NaN when their mean is 0.
+    tau_star (1); phi: phi by parameter value (1), the mean over ``beds`` where several;
+    errors: its standard error across the beds by value (1; NaN over one bed); beds:
+    the seeds of the beds run at every value; spread: (max - min) / mean of the phi
+    (1), NaN when their mean is 0; ratio: max / min of the phi (1), inf when the
+    smallest is 0 and another is not, NaN when all are 0.
     """
 
     tau_star: float
     phi: dict[float, float]
     spread: float
+    errors: dict[float, float] = field(default_factory=dict)
+    beds: tuple[int, ...] = ()
+    ratio: float = math.nan
 
 
-def sensitivity(series: xr.Dataset, parameter: str, base: dict[str, float], bed_seed: int) -> list[Sensitivity]:
+def sensitivity(series: xr.Dataset, parameter: str, base: dict[str, float],
+                bed_seed: int | Iterable[int]) -> list[Sensitivity]:
     """phi against each value of ``parameter`` (a name in `PARAMETERS`) at every tau*
-    where every value was run, over the bed of ``bed_seed``, the other parameters held
-    at ``base`` (e.g. {"shelter_length": 8.0} for the restitution figure), at the main
-    time step of those runs."""
+    where every value was run, over the bed of ``bed_seed`` or the beds of several
+    seeds (at each tau*, those run at every value: each value's phi is then its mean
+    over them), the other parameters held at ``base`` (e.g. {"shelter_length": 8.0}
+    for the restitution figure), at the main time step of those runs."""
     if parameter not in PARAMETERS:
         raise ValueError(f"parameter must be one of {', '.join(PARAMETERS)}, not {parameter!r}")
     rows = main_step(series, select_runs(series, bed_seed=bed_seed, **base))
     values = np.unique(np.round(series[parameter].values[rows].astype(float), 9))
-    by_tau: dict[float, dict[float, float]] = {}
+    by_tau: dict[float, dict[float, dict[int, float]]] = {}
     for k in rows:
         phi = float(series["phi_mean"].values[k])
         if math.isfinite(phi):
             tau = round(float(series["tau_star"].values[k]), 12)
-            by_tau.setdefault(tau, {})[round(float(series[parameter].values[k]), 9)] = phi
+            value = round(float(series[parameter].values[k]), 9)
+            by_tau.setdefault(tau, {}).setdefault(value, {})[int(series["bed_seed"].values[k])] = phi
     result = []
     for tau in sorted(by_tau):
-        phi = by_tau[tau]
-        if len(phi) < values.size or values.size < 2:
+        runs = by_tau[tau]
+        if len(runs) < values.size or values.size < 2:
             continue
-        ordered = {value: phi[value] for value in sorted(phi)}
+        beds = sorted(set.intersection(*(set(by_bed) for by_bed in runs.values())))
+        if not beds:
+            continue
+        ordered = {}
+        errors = {}
+        for value in sorted(runs):
+            ordered[value], errors[value] = _mean_and_error([runs[value][bed] for bed in beds])
         mean = float(np.mean(list(ordered.values())))
-        spread = (max(ordered.values()) - min(ordered.values())) / mean if mean > 0 else math.nan
-        result.append(Sensitivity(tau, ordered, spread))
+        high, low = max(ordered.values()), min(ordered.values())
+        spread = (high - low) / mean if mean > 0 else math.nan
+        ratio = high / low if low > 0 else (math.inf if high > 0 else math.nan)
+        result.append(Sensitivity(tau, ordered, spread, errors, tuple(beds), ratio))
     return result
 
 

@@ -8,6 +8,7 @@ and the step study where the series holds runs at several time steps.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import xarray as xr
@@ -71,11 +72,29 @@ def _spread_text(row: Sensitivity, floor: float) -> str:
     return "–" if math.isnan(row.spread) else f"{100 * row.spread:.0f} %"
 
 
+def _ratio_of(row: Sensitivity, floor: float) -> str:
+    """max / min of a sensitivity row's phi; none where no value transports."""
+    if max(row.phi.values()) <= floor or math.isnan(row.ratio):
+        return "–"
+    return "∞" if math.isinf(row.ratio) else f"{row.ratio:.2g}"
+
+
+def _phi_with_error(row: Sensitivity, value: float) -> str:
+    """A value's phi, with its standard error across the beds where there are several."""
+    error = row.errors.get(value, math.nan)
+    text = _phi_text(row.phi[value])
+    return text if math.isnan(error) else f"{text} ± {error:.2g}"
+
+
 def _sensitivity_table(rows: list[Sensitivity], parameter: str, floor: float) -> str:
-    """phi at each tau* for each value of ``parameter``, and their relative spread."""
+    """phi at each tau* for each value of ``parameter`` (± the standard error across the
+    beds, where several), their relative spread and their max / min."""
     values = sorted({value for row in rows for value in row.phi})
-    header = ["τ*", *(f"{parameter} = {v:g}" for v in values), "(max − min) / mean"]
-    body = [[f"{row.tau_star:g}", *(_phi_text(row.phi[v]) for v in values), _spread_text(row, floor)]
+    several = any(len(row.beds) > 1 for row in rows)
+    header = ["τ*", *(f"{parameter} = {v:g}" for v in values), "(max − min) / mean", "max / min",
+              *(["beds"] if several else [])]
+    body = [[f"{row.tau_star:g}", *(_phi_with_error(row, v) for v in values), _spread_text(row, floor),
+             _ratio_of(row, floor), *([str(len(row.beds))] if several else [])]
             for row in rows]
     return markdown_table(header, body)
 
@@ -141,12 +160,13 @@ def step_section(series: xr.Dataset, *, restitution: float | None = None,
 
 
 def series_report(series: xr.Dataset, *, restitution: float = 0.5, shelter_length: float = 8.0,
-                  bed_seed: int, floor: float = PHI_FLOOR) -> str:
+                  bed_seed: int | Sequence[int], floor: float = PHI_FLOOR) -> str:
     """The Markdown report of ``series`` (the table ``bedsim collect`` writes).
 
     The figure-10 series is the runs at ``restitution`` and ``shelter_length`` over
     every bed; the sensitivities hold one of them and vary the other over the bed of
-    ``bed_seed``. ``floor``: phi at or below which a run counts as no transport (1).
+    ``bed_seed`` (or the mean over the beds of several seeds). ``floor``: phi at or
+    below which a run counts as no transport (1).
     """
     points = series_points(series, restitution=restitution, shelter_length=shelter_length)
     if not points:
@@ -197,7 +217,9 @@ def series_report(series: xr.Dataset, *, restitution: float = 0.5, shelter_lengt
         rows = sensitivity(series, parameter, base, bed_seed)
         if rows:
             held = ", ".join(f"{k} = {v:g}" for k, v in base.items())
-            lines += [f"### Sensitivity to {parameter} ({held}; bed seed {bed_seed})", "",
+            seeds = sorted({bed for row in rows for bed in row.beds})
+            beds = f"bed seed {seeds[0]}" if len(seeds) == 1 else f"mean of beds {', '.join(map(str, seeds))}"
+            lines += [f"### Sensitivity to {parameter} ({held}; {beds})", "",
                       _sensitivity_table(rows, parameter, floor)]
     steps = step_section(series, restitution=restitution, shelter_length=shelter_length)
     if steps is not None:
