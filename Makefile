@@ -11,7 +11,7 @@ WORKERS ?= 2
 # test processes: most of a fresh suite's time is compiling the scenes' steps, one core each
 TEST_WORKERS ?= 2
 
-.PHONY: setup lock test bench demo validate step-study clean
+.PHONY: setup lock test bench demo validate validate-small step-study clean
 
 setup: $(STAMP)
 
@@ -68,6 +68,27 @@ validate: $(STAMP)
 	$(BEDSIM) run configs/saltation.toml --out runs/saltation --overwrite > /dev/null
 	$(BEDSIM) plot trajectory runs/saltation --until 1.5 -o docs/fig9.png --overwrite
 	$(BEDSIM) report $(SERIES)/series.nc -o docs/series.md --overwrite
+
+# Figures 10-12 with the defaults over three 100 x 100 mm beds (configs/small/, 20 s a
+# run; minutes, not hours), figure 10 under eq. 2.2 as printed drawn beside: the
+# table, the plots and the report under docs/.
+SMALL := runs/small
+validate-small: $(STAMP)
+	$(BEDSIM) sweep configs/small/fig10.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) sweep configs/small/fig11.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) sweep configs/small/fig12.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) sweep configs/small/fig10_heald2004.toml --workers $(WORKERS) > /dev/null
+	$(BEDSIM) collect $(SMALL)/fig10 $(SMALL)/fig11 $(SMALL)/fig12 --strict --overwrite \
+	    -o $(SMALL)/series.nc --csv docs/series_small.csv
+	$(BEDSIM) collect $(SMALL)/fig10_heald2004 --strict --overwrite \
+	    -o $(SMALL)/series_heald2004.nc --csv docs/series_small_heald2004.csv
+	$(BEDSIM) plot transport $(SMALL)/series.nc --beside $(SMALL)/series_heald2004.nc \
+	    --beside-label "heald2004 (eq. 2.2 as printed)" -o docs/fig10_small.png --overwrite
+	$(BEDSIM) plot sensitivity $(SMALL)/series.nc --by restitution --bed-seed 7 --bed-seed 8 --bed-seed 9 \
+	    -o docs/fig11_small.png --overwrite
+	$(BEDSIM) plot sensitivity $(SMALL)/series.nc --by shelter_length --bed-seed 7 --bed-seed 8 --bed-seed 9 \
+	    -o docs/fig12_small.png --overwrite
+	$(BEDSIM) report $(SMALL)/series.nc --bed-seed 7 --bed-seed 8 --bed-seed 9 -o docs/series_small.md --overwrite
 
 # The step study: phi at 0.5 ms against the default 2 ms step over figure 10's three
 # beds and fourteen more (step.toml, step_beds.toml, step_beds_02.toml; many hours on 2

@@ -290,7 +290,8 @@ def test_error_paths_through_a_discriminated_union_name_the_intended_form() -> N
     assert bed_spec_hash(RunLike()) == bed_spec_hash(SettleConfig())
 
 
-@pytest.mark.parametrize("path", sorted((REPO / "configs").glob("*.toml")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted((REPO / "configs").rglob("*.toml")),
+                         ids=lambda p: str(p.relative_to(REPO / "configs")))
 def test_every_shipped_config_is_valid(path: Path) -> None:
     from bedsim.config.io import load_run_or_settle_config
     from bedsim.config.sweep_models import SweepConfig
