@@ -58,7 +58,8 @@ validate: $(STAMP)
 	$(BEDSIM) collect $(SERIES)/fig10 $(SERIES)/fig11 $(SERIES)/fig12 \
 	    --strict --overwrite \
 	    -o $(SERIES)/series.nc --csv docs/series.csv
-	$(BEDSIM) plot transport $(SERIES)/series.nc -o docs/fig10.png --overwrite
+	$(BEDSIM) plot transport $(SERIES)/series.nc --beside docs/series_previous.csv \
+	    --beside-label "previous defaults (eq. 2.2 as printed)" -o docs/fig10.png --overwrite
 	$(BEDSIM) plot sensitivity $(SERIES)/series.nc --by restitution -o docs/fig11.png --overwrite
 	$(BEDSIM) plot sensitivity $(SERIES)/series.nc --by shelter_length -o docs/fig12.png --overwrite
 	$(BEDSIM) plot timeseries $$($(BEDSIM) sweep configs/fig10.toml --dry-run | $(PY) -c \
