@@ -51,7 +51,12 @@ def remove_leftovers(target: str | os.PathLike[str]) -> None:
 
 def _fsync_file(path: Path) -> None:
     """Flush a closed file's data to disk so that the rename publishes complete bytes."""
-    fd = os.open(path, os.O_RDONLY)
+    _fsync(path, os.O_RDONLY)
+
+
+def _fsync(path: Path, flags: int) -> None:
+    """Open ``path`` with ``flags``, fsync it and close it."""
+    fd = os.open(path, flags)
     try:
         os.fsync(fd)
     finally:
@@ -63,15 +68,9 @@ def fsync_folder(folder: Path) -> None:
     a power loss (a rename is atomic at once, but durable only once its folder is
     flushed). A file system that cannot flush a folder (some network ones) is let be."""
     try:
-        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
+        _fsync(folder, os.O_RDONLY | os.O_DIRECTORY)
     except OSError:
         pass
-    finally:
-        os.close(fd)
 
 
 @contextmanager

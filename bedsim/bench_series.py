@@ -5,9 +5,11 @@ alike), is measured once over the first bed in a child process of its own
 (``bench_transport.measure_in_child``): a spin-up from the bed at rest, then a timed
 stretch. Its CPU seconds per simulated second, times the run's duration, give each run's
 cost; the sweep's wall time on ``--workers`` processes follows as ``bedsim sweep``
-schedules them, longest first, each to the first free worker (``projected_wall_s``).
-Settling the beds is not counted. The transport of a real run grows for a while after
-a short spin-up, so the projection is a lower bound, to be set beside a measured sweep.
+schedules them (``sweep.execute.longest_first``), each to the first free worker
+(``projected_wall_s``).
+Settling the beds is not counted. A few seconds after the spin-up can move more or
+fewer grains than a run's equilibrium (figure 10's sweep: 2.1 h projected, 1 h 57 min
+measured, docs/validation.md), so the projection is an estimate to set beside a measured sweep.
 
 Run as ``python -m bedsim.bench_series SWEEP.toml [--workers N] [--spin-up S] [--measured S]``.
 """
@@ -23,32 +25,39 @@ __all__ = ["projected_wall_s", "distinct_runs", "main"]
 
 
 def projected_wall_s(costs_s: Sequence[float], workers: int) -> float:
-    """Wall time (s) of runs costing ``costs_s`` (s each) on ``workers`` processes, the
-    longest first, each to the worker that is free first."""
+    """Wall time (s) of runs costing ``costs_s`` (s each), handed out in that order to
+    ``workers`` processes, each to the worker that is free first."""
     if workers < 1:
         raise ValueError("workers must be at least 1")
     free = [0.0] * workers
-    for cost in sorted(costs_s, reverse=True):
+    for cost in costs_s:
         heapq.heappush(free, heapq.heappop(free) + cost)
     return max(free)
+
+
+def _group_key(swept: dict) -> tuple:
+    """A run's swept values without the bed seed (replicate beds cost alike)."""
+    return tuple(sorted((name, value) for name, value in swept.items() if name != "bed_seed"))
 
 
 def distinct_runs(path: Path):
     """The runs of sweep file ``path`` grouped by everything but the bed seed: a list of
     (one run's config over the first bed seed, how many runs share it, their swept
-    values without the bed seed)."""
+    values without the bed seed), and every run's group key in the order ``bedsim
+    sweep`` hands the runs to its workers (``sweep.execute.longest_first``)."""
     from bedsim.config.io import load_config
     from bedsim.config.sweep_models import SweepConfig
+    from bedsim.sweep.execute import longest_first
     from bedsim.sweep.expand import expand
 
+    runs = expand(load_config(path, SweepConfig), str(path))
     groups: dict[tuple, list] = {}
-    for run in expand(load_config(path, SweepConfig), str(path)):
-        swept = {name: value for name, value in run.swept.items() if name != "bed_seed"}
-        key = tuple(sorted(swept.items()))
+    for run in runs:
+        key = _group_key(run.swept)
         if key not in groups:
-            groups[key] = [run.config, 0, swept]
+            groups[key] = [run.config, 0, dict(key)]
         groups[key][1] += 1
-    return [tuple(group) for group in groups.values()]
+    return [tuple(group) for group in groups.values()], [_group_key(run.swept) for run in longest_first(runs)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,21 +76,23 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print("| run | runs (beds) | moving grains | events / step | CPU s / simulated s | one run (min) |")
     print("|---|---|---|---|---|---|")
-    costs = []
-    for config, count, swept in distinct_runs(args.sweep):
+    groups, order = distinct_runs(args.sweep)
+    cost_of = {}
+    for config, count, swept in groups:
         label = ", ".join(f"{name} = {toml_value(value)}" for name, value in swept.items()) or "the run"
         figures = measure_in_child(config, args.spin_up, args.measured)
         if isinstance(figures, str):
             print(f"| {label} | {count} | {figures} |", flush=True)
             return 1
         run_s = figures["cpu_per_sim_s"] * config.run.duration
-        costs += [run_s] * count
+        cost_of[_group_key(swept)] = run_s
         print(f"| {label} | {count} | {figures['moving_grains']:.0f} | {figures['events_per_step']:.0f} "
               f"| {figures['cpu_per_sim_s']:.3g} | {run_s / 60:.1f} |", flush=True)
+    costs = [cost_of[key] for key in order]
     print()
     print(f"- {len(costs)} runs, {sum(costs) / 3600:.2f} CPU hours; on {args.workers} worker"
-          f"{'s' if args.workers > 1 else ''}, longest first: {projected_wall_s(costs, args.workers) / 3600:.2f} h "
-          f"of wall time (settling not counted; a lower bound where transport grows after the spin-up)")
+          f"{'s' if args.workers > 1 else ''}, in the sweep's order: {projected_wall_s(costs, args.workers) / 3600:.2f} h "
+          f"of wall time (settling not counted; an estimate from the first seconds of each run)")
     return 0
 
 

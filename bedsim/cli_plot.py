@@ -53,6 +53,11 @@ BedSeed = Annotated[
 RunDir = Annotated[Path, typer.Argument(help="A run folder written by bedsim run.")]
 
 
+def _bed_seeds(given: list[int] | None) -> list[int]:
+    """The --bed-seed values, or the paper bed's seed when none was given."""
+    return given or [PAPER_BED_SEED]
+
+
 def _series(paths: list[Path]):
     from bedsim.sweep.collect import read_series
 
@@ -136,7 +141,7 @@ def plot_sensitivity(
     held = {"restitution": restitution, "shelter_length": shelter_length}
     held.pop(by)
     values = sorted({round(float(v), 9) for v in table[by].values})
-    seeds = bed_seed or [PAPER_BED_SEED]
+    seeds = _bed_seeds(bed_seed)
     lines = {value: series_points(table, bed_seeds=seeds, **held, **{by: value}) for value in values}
     lines = {value: points for value, points in lines.items() if points}
     if not lines:
@@ -214,7 +219,7 @@ def report_command(
         check_output_file(out, overwrite)
     try:
         text = series_report(_series(series), restitution=restitution, shelter_length=shelter_length,
-                             bed_seed=bed_seed or [PAPER_BED_SEED])
+                             bed_seed=_bed_seeds(bed_seed))
     except ValueError as error:
         raise BedsimError(f"{' '.join(map(str, series))}: {error}") from None
     if out is None:

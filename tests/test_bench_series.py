@@ -11,10 +11,11 @@ from bedsim.bench_series import distinct_runs, main, projected_wall_s
 from fault_helpers import tiny_sweep_toml
 
 
-def test_runs_go_longest_first_to_the_first_free_worker() -> None:
+def test_each_run_goes_in_turn_to_the_first_free_worker() -> None:
     # 5 and 4 start; 3 joins the 4 (free first), then 3 the 5, then 3 the 4 + 3
-    assert projected_wall_s([3.0, 5.0, 3.0, 4.0, 3.0], 2) == 10.0
-    assert projected_wall_s([3.0, 5.0, 3.0, 4.0, 3.0], 1) == 18.0
+    assert projected_wall_s([5.0, 4.0, 3.0, 3.0, 3.0], 2) == 10.0
+    assert projected_wall_s([3.0, 3.0, 3.0, 4.0, 5.0], 2) == 11.0, "the order handed out counts"
+    assert projected_wall_s([5.0, 4.0, 3.0, 3.0, 3.0], 1) == 18.0
     assert projected_wall_s([3.0, 5.0], 4) == 5.0
     assert projected_wall_s([], 2) == 0.0
     with pytest.raises(ValueError, match="at least 1"):
@@ -24,9 +25,10 @@ def test_runs_go_longest_first_to_the_first_free_worker() -> None:
 def test_replicate_beds_are_one_measurement(tmp_path: Path) -> None:
     text = tiny_sweep_toml("out").replace("tau_star = [0.25, 0.3]", "tau_star = [0.25, 0.3]\nbed_seed = [3, 4, 5]")
     (tmp_path / "s.toml").write_text(text)
-    groups = distinct_runs(tmp_path / "s.toml")
+    groups, order = distinct_runs(tmp_path / "s.toml")
     assert [(count, swept) for _config, count, swept in groups] == [(3, {"tau_star": 0.25}), (3, {"tau_star": 0.3})]
     assert all(config.bed.seed == 3 for config, _count, _swept in groups), "measured over the first bed"
+    assert order == [(("tau_star", 0.3),)] * 3 + [(("tau_star", 0.25),)] * 3, "the sweep's order: highest stress first"
 
 
 def test_the_command_measures_each_run_and_projects_the_sweep(tmp_path: Path, tiny_beds: Path,
@@ -38,5 +40,5 @@ def test_the_command_measures_each_run_and_projects_the_sweep(tmp_path: Path, ti
     rows = [line for line in out.splitlines() if line.startswith("| tau_star = ")]
     assert [row.split(" | ")[0] for row in rows] == ["| tau_star = 0.25", "| tau_star = 0.3"]
     assert all(float(row.split(" | ")[4]) > 0 for row in rows), "a CPU cost per simulated second"
-    assert "- 2 runs, " in out and "on 2 workers, longest first" in out
+    assert "- 2 runs, " in out and "on 2 workers, in the sweep's order" in out
     assert not (tmp_path / "out").exists(), "a measurement writes no run"
