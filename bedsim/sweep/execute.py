@@ -79,6 +79,7 @@ DASK_MISSING = "--scheduler needs dask.distributed: install bedsim[dask] (pip in
 
 Say = Callable[[str], None]
 
+
 @dataclass(frozen=True)
 class RunOutcome:
     """What became of one run: status "done" (run now), "reused" (finished before) or
@@ -89,6 +90,7 @@ class RunOutcome:
     summary: dict[str, Any] | None = None
     error: str | None = None
 
+
 def _stored_sweep(folder: Path) -> SweepConfig | None:
     """The sweep spec stored in ``folder`` (None when it holds none)."""
     stored = folder / SWEEP_FILE
@@ -98,6 +100,7 @@ def _stored_sweep(folder: Path) -> SweepConfig | None:
         return load_config(stored, SweepConfig)
     except BedsimError as error:
         raise BedsimError(f"sweep folder {folder} holds an unreadable {SWEEP_FILE} ({error})") from None
+
 
 def check_sweep_folder(sweep: SweepConfig, folder: Path, runs: Sequence[SweptRun] | None = None) -> bool:
     """Refuse a sweep folder that is a file, that holds another sweep, or that holds
@@ -127,6 +130,7 @@ def check_sweep_folder(sweep: SweepConfig, folder: Path, runs: Sequence[SweptRun
                           f"give another [sweep] out, or a sweep that holds every run of that one")
     return ours > theirs
 
+
 @contextmanager
 def _claimed_sweep_folder(sweep: SweepConfig, folder: Path, runs: Sequence[SweptRun]) -> Iterator[None]:
     """Create the sweep folder, lock it while inside (a second sweep writing there is
@@ -146,6 +150,7 @@ def _claimed_sweep_folder(sweep: SweepConfig, folder: Path, runs: Sequence[Swept
             raise BedsimError(f"cannot write sweep folder {folder}: {error.strerror or error}") from None
         yield
 
+
 def compile_scene(config: RunConfig, arrays: BedArrays, spec: BedSpec, features: Features | None = None) -> None:
     """Compile, or load from the numba cache, every kernel a run of ``config`` calls
     (its step with ``features``, default the config's), by building its scene over the
@@ -153,9 +158,11 @@ def compile_scene(config: RunConfig, arrays: BedArrays, spec: BedSpec, features:
     trajectories calls the same compiled loop (``Scene.advance_tracking``)."""
     Simulation.stretch(build_scene(config, arrays, spec, features=features), 1).run()
 
+
 def warm_kernels(config: RunConfig, bed: StoredBed) -> None:
     """``compile_scene`` for a run of ``config`` over the stored ``bed``."""
     compile_scene(config, bed.arrays, bed.spec)
+
 
 def warm_every_scene(pending: Sequence[SweptRun], bed: StoredBed, warm=warm_kernels) -> int:
     """``warm`` (default ``warm_kernels``) over ``bed`` once for each distinct compiled
@@ -170,10 +177,12 @@ def warm_every_scene(pending: Sequence[SweptRun], bed: StoredBed, warm=warm_kern
             warm(run.config, bed)
     return len(seen)
 
+
 def _say_to_stderr(message: str) -> None:
     """A worker's messages: its stderr, one write a line (so that workers' lines do not mix)."""
     sys.stderr.write(message + "\n")
     sys.stderr.flush()
+
 
 def _run_one(config: RunConfig, out_dir: str, runs_dir: str, cwd: str,
              say: Say = _say_to_stderr, stop_event: str | None = None) -> tuple[str, Any]:
@@ -201,6 +210,7 @@ def _run_one(config: RunConfig, out_dir: str, runs_dir: str, cwd: str,
         return "failed", str(error)
     except Interrupted as stop:
         return "interrupted", stop.where
+
 
 @contextmanager
 def _stopped_by(name: str) -> Iterator[None]:
@@ -232,6 +242,7 @@ def _stopped_by(name: str) -> Iterator[None]:
         done.set()
         watcher.join()
 
+
 def _watch_parent(parent: int) -> None:
     """Initializer of a local worker: exit when the sweep that started it (pid ``parent``)
     is gone (killed), rather than run on unseen; its unfinished run resumes when the
@@ -248,12 +259,15 @@ def _watch_parent(parent: int) -> None:
 
     threading.Thread(target=watch, name="bedsim-parent-watch", daemon=True).start()
 
+
 Results = Iterator[tuple[SweptRun, tuple[str, Any]]]
+
 
 def _in_this_process(pending: Sequence[SweptRun], runs_dir: Path, cwd: str, say: Say) -> Results:
     """The runs one after the other in this process."""
     for run in pending:
         yield run, _run_one(run.config, str(run.out_dir.resolve()), str(runs_dir), cwd, say)
+
 
 def _in_local_processes(pending: Sequence[SweptRun], workers: int, runs_dir: Path, cwd: str) -> Results:
     """The runs in up to ``workers`` spawned local processes, as they finish."""
@@ -286,6 +300,7 @@ def _in_local_processes(pending: Sequence[SweptRun], workers: int, runs_dir: Pat
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
+
 def _dask_client(address: str):
     """A dask.distributed Client of the scheduler at ``address``; one-line errors when dask
     is not installed or the scheduler cannot be reached."""
@@ -298,6 +313,7 @@ def _dask_client(address: str):
     except (OSError, TimeoutError, ValueError, TypeError) as error:
         raise BedsimError(f"--scheduler {address}: cannot reach a dask scheduler there "
                           f"({type(error).__name__}: {error})") from None
+
 
 def _on_dask(pending: Sequence[SweptRun], client, runs_dir: Path, cwd: str) -> Results:
     """The runs submitted through dask.distributed ``client``, as they finish."""
@@ -319,6 +335,7 @@ def _on_dask(pending: Sequence[SweptRun], client, runs_dir: Path, cwd: str) -> R
         for future in dask_completed(list(futures)):
             yield futures[future], future.result()
 
+
 def _obtain_beds(pending: Sequence[SweptRun], runs_dir: Path, say: Say, progress) -> list[StoredBed]:
     """Every distinct bed the pending runs stand on (one per bed seed), each loaded, or
     settled and stored first, here, before any worker starts."""
@@ -328,6 +345,7 @@ def _obtain_beds(pending: Sequence[SweptRun], runs_dir: Path, say: Say, progress
         if key not in beds:
             beds[key] = obtain_bed(run.config, runs_dir, say=say, progress=progress)
     return list(beds.values())
+
 
 def longest_first(runs: Sequence[SweptRun]) -> list[SweptRun]:
     """``runs`` in the order to hand them to parallel workers, the longest first, so that
@@ -341,15 +359,18 @@ def longest_first(runs: Sequence[SweptRun]) -> list[SweptRun]:
         return -round(run.config.run.duration / run.config.run.time_step), -stress
     return sorted(runs, key=cost)
 
+
 def _number_text(value: Any) -> str:
     """A summary number for people (4 significant digits; None and NaN as nan)."""
     return "nan" if value is None else f"{value:.4g}"
+
 
 def _stopped_text(folder: Path, outcomes: dict[str, RunOutcome], total: int, stopped: list[str]) -> str:
     """What an interrupted sweep keeps, for the one-line message."""
     finished = sum(outcome.status in ("done", "reused") for outcome in outcomes.values())
     text = f"sweep {folder} stopped with {finished} of {total} runs finished"
     return text + (f" ({'; '.join(stopped)})" if stopped else "")
+
 
 def run_sweep(sweep: SweepConfig, runs: Sequence[SweptRun], *, workers: int = 1,
               scheduler: str | None = None, runs_dir: str | Path = "runs", say: Say = lambda _: None,
