@@ -14,6 +14,7 @@ from pathlib import Path
 import netCDF4
 import pytest
 
+from bedsim.pause import MARK_ENV, PAUSE_ENV
 from fault_helpers import assert_same_sweep, bedsim_lines, finish, send, start, tiny_sweep_toml, wait_until
 
 pytestmark = pytest.mark.contract
@@ -70,17 +71,36 @@ def test_a_worker_with_two_threads_runs_one_run_at_a_time_and_gives_the_same_run
     assert_same_sweep(workdir / "cut", reference_sweep)
 
 
+def _pause_workers_at(client, point: str | None, mark: Path) -> None:
+    """Set (or, with None, clear) ``BEDSIM_PAUSE_AT`` in every worker of ``client``, so
+    that a run there pauses at ``point`` (see bedsim.pause) until the sweep's stop."""
+
+    def configure() -> None:
+        if point is None:
+            os.environ.pop(PAUSE_ENV, None)
+        else:
+            os.environ.update({PAUSE_ENV: point, MARK_ENV: str(mark)})
+
+    client.run(configure)
+
+
 def test_an_interrupted_sweep_stops_its_runs_on_the_cluster_and_a_rerun_finishes_it_bit_for_bit(
         workdir: Path, reference_sweep: Path, capfd) -> None:
     # no signal reaches a run on a cluster: the sweep sets its stop event, and each run
-    # stops at the step under way with a checkpoint; the workers stay up for the next sweep
+    # stops at the step under way with a checkpoint; the workers stay up for the next sweep.
+    # A run pauses after its second output interval until the stop arrives, so the
+    # interrupt finds it in the middle whatever the machine's speed.
+    mark = workdir / "pause.mark"
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         pids = sorted(client.run(os.getpid).values())
+        _pause_workers_at(client, "interval:2", mark)
         process = _sweep_on(cluster, workdir)
-        wait_until(lambda: _a_record_in(workdir / "cut"), "a run to write a record")
+        wait_until(mark.exists, "a run to pause after its second output interval")
+        assert _a_record_in(workdir / "cut")
         send(process, signal.SIGINT)
         stopped = finish(process, timeout=120)
+        _pause_workers_at(client, None, mark)
         lines = [line for line in bedsim_lines(stopped.stderr) if "interrupted" in line]
         assert stopped.returncode == 130, stopped.stderr
         assert len(lines) == 1 and "Traceback" not in stopped.stderr, stopped.stderr
