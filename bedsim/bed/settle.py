@@ -28,6 +28,7 @@ from statistics import NormalDist
 
 import numpy as np
 
+from bedsim import compile_ahead
 from bedsim.bed.arrays import STATE_STATIC, BedArrays, carried_counts
 from bedsim.bed.diagnostics import bed_depth, bed_diagnostics
 from bedsim.config.models import SettleConfig
@@ -205,6 +206,9 @@ class Settling:
         max_batch_steps = int(MAX_SETTLE_TIME_PER_BATCH / dt)
         partial_after_steps = int(PARTIAL_JAMS_AFTER / dt)
         stalled_physics = self.physics._replace(partial_jams=True)
+        step_compile = compile_ahead.grain_step(grains, self.physics)
+        if step_compile is not None:
+            step_compile.finish()
         while True:
             n_mobile = int(grains.n_mobile[0])
             more = self.released < self.n_total

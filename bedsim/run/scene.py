@@ -38,6 +38,8 @@ from bedsim.engine.state import (
     make_physics,
 )
 from bedsim.engine.transport import run_transport_steps_tracking, run_transport_steps, prepare
+from bedsim import compile_ahead
+from bedsim.compile_ahead import StepCompile
 
 GRID_HEADROOM_DIAMETERS = 25.0
 """Cell layers above the bed's top, in largest diameters: room for saltating grains (1)."""
@@ -59,6 +61,7 @@ class Scene:
     initial_layer_velocity: float  # U_s(0) (m/s)
     equilibrium_layer_velocity: float  # static-bed root (m/s), NaN when not computed
     model_rest_speed: float  # the rest speed the config asks for, before the step's bound (m/s)
+    step_compile: StepCompile | None = None  # the step's compile on two cores, to finish before the first step
 
     @property
     def phi_scale(self) -> float:
@@ -77,8 +80,15 @@ class Scene:
         """The processes compiled into this scene's step (``engine.features``)."""
         return combined(self.physics.features, self.flow.features)
 
+    def _compiled(self) -> None:
+        """Finish the step's compile on two cores, if one was started (``bedsim.compile_ahead``)."""
+        if self.step_compile is not None:
+            self.step_compile.finish()
+            self.step_compile = None
+
     def advance(self, n_steps: int) -> None:
         """Take ``n_steps`` transport steps of ``physics.time_step`` (s) each, in compiled code."""
+        self._compiled()
         run_transport_steps(self.grains, self.physics, self.flow, n_steps)
 
     def advance_tracking(self, first_step: int, n_steps: int, every: int, out: np.ndarray) -> None:
@@ -86,6 +96,7 @@ class Scene:
         whose number is a multiple of ``every`` put the tracked grains' x, y, z (m), u,
         v, w (m/s), state and exposure (1) into the next row of ``out``, float64
         (rows, tracked, len(TrackColumn)) (``engine.transport.TrackColumn``)."""
+        self._compiled()
         run_transport_steps_tracking(self.grains, self.physics, self.flow, first_step, n_steps, every, self.tracked, out)
 
 
@@ -182,6 +193,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
                      thickness_floor=floor, shelter_length=config.shelter.length, d_max=d_max, entrainable=entrainable,
                      exposure_height=config.shelter.exposure_height or 0.0,
                      exposed_casters=config.shelter.casters == "exposed", features=features)
+    step_compile = compile_ahead.transport_step(grains, physics, flow, tracked)
     prepare(grains, physics, flow)
     tau_star = stress / ((rho_s - fluid.density) * STANDARD_GRAVITY * d50)
     equilibrium = math.nan
@@ -197,4 +209,4 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
             u0 = equilibrium
     grains.layer_velocity[0] = u0
     return Scene(grains, physics, flow, scene_spec.kind, stress, tau_star, d50, rho_s, tracked,
-                 float(u0), equilibrium, model_rest_speed)
+                 float(u0), equilibrium, model_rest_speed, step_compile)
