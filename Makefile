@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(PY) -m bedsim.bench_profile
 	$(PY) -m bedsim.bench_yade
 	$(PY) -m bedsim.bench_series configs/fig10.toml --workers $(WORKERS)
+	$(PY) -m bedsim.bench_cold_start
 
 demo: $(STAMP)
 	$(BEDSIM) run configs/demo.toml --out runs/demo --overwrite

@@ -26,10 +26,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numba
-import numpy as np
 
-__all__ = ["StepCompile", "start", "transport_step", "transport_plan", "grain_step", "grain_plan", "is_cached",
-           "HELPER_ENV"]
+__all__ = ["StepCompile", "start", "is_cached", "HELPER_ENV"]
 
 HELPER_ENV = "BEDSIM_COMPILE_HELPER"
 """Set to 0 to compile every step in this process alone."""
@@ -106,59 +104,6 @@ def start(top, top_args: Sequence[Any], helper: tuple[Any, Sequence[Any]],
     except OSError:  # it ended already: this process compiles everything itself
         pass
     return StepCompile(process, [(k, _signature(a)) for k, a in ahead])
-
-
-def transport_step(grains, physics, flow, tracked) -> StepCompile | None:
-    """``start`` for a transport scene's step (``engine.transport``), before ``prepare``."""
-    return start(*transport_plan(grains, physics, flow, tracked))
-
-
-def transport_plan(grains, physics, flow, tracked):
-    """``start``'s arguments for a transport scene's step: its loop, the drift, and the
-    kernels the step calls besides the drift, in the order it calls them."""
-    from bedsim.engine.drift import drift
-    from bedsim.engine.enduring import resolve_enduring_contacts
-    from bedsim.engine.jam import deposit_slow_clusters
-    from bedsim.engine.shelter import mark_previous_wakes, mark_wakes, update_mobile_exposures
-    from bedsim.engine.step import kick_all
-    from bedsim.engine.transport import (
-        _NO_RECORDS,
-        accumulate,
-        flow_and_entrainment,
-        process_changed,
-        run_transport_steps_tracking,
-        update_flagged,
-    )
-
-    g, p, f = grains, physics, flow
-    real, last_pass = numba.types.float64, numba.types.literal(False)  # update_flagged is typed on its literal
-    # the wakes' kernels too where sheltering is compiled out: numba types both arms of
-    # an ``is None`` test (so compiles what they call) before the optimiser drops one
-    ahead = [(kick_all, (g, p, real)), (mark_previous_wakes, (g, f)), (resolve_enduring_contacts, (g, p)),
-             (deposit_slow_clusters, (g, p, g.scratch_flags)), (process_changed, (g, p, f)), (mark_wakes, (g, f)),
-             (update_flagged, (g, p, f, last_pass)), (update_mobile_exposures, (g, f)),
-             (flow_and_entrainment, (g, p, f)), (accumulate, (g, f))]
-    return run_transport_steps_tracking, (g, p, f, 0, 1, 2, tracked, _NO_RECORDS), (drift, (g, p, real)), ahead
-
-
-def grain_step(grains, physics) -> StepCompile | None:
-    """``start`` for the settling step's loop (``engine.step.run_grain_steps``)."""
-    return start(*grain_plan(grains, physics))
-
-
-def grain_plan(grains, physics):
-    """``start``'s arguments for the settling step (as ``transport_plan``), the
-    release of new grains included."""
-    from bedsim.engine.drift import drift
-    from bedsim.engine.enduring import resolve_enduring_contacts
-    from bedsim.engine.jam import deposit_slow_clusters
-    from bedsim.engine.step import kick_all, release, run_grain_steps
-
-    g, p = grains, physics
-    real = numba.types.float64
-    ahead = [(release, (g, 0, np.empty((1, 3)), 1)), (kick_all, (g, p, real)), (resolve_enduring_contacts, (g, p)),
-             (deposit_slow_clusters, (g, p, g.scratch_flags))]
-    return run_grain_steps, (g, p, 1, 1), (drift, (g, p, real)), ahead
 
 
 def _compile_from_stdin() -> int:

@@ -15,10 +15,12 @@ from numba.core import compiler, ir, typed_passes
 from numba.core.registry import cpu_target
 
 from bedsim import compile_ahead
-from bedsim.compile_ahead import grain_plan, is_cached, start, transport_plan
+from bedsim.bed.settle import compile_plan as grain_plan
+from bedsim.compile_ahead import is_cached, start
 from bedsim.config.run_models import RunConfig
 from bedsim.engine import profile, step, transport
 from bedsim.run.scene import build_scene
+from bedsim.run.scene import compile_plan as transport_plan
 
 pytestmark = pytest.mark.contract
 

@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable
 from statistics import NormalDist
 
+import numba
 import numpy as np
 
 from bedsim import compile_ahead
@@ -34,8 +35,11 @@ from bedsim.bed.diagnostics import bed_depth, bed_diagnostics
 from bedsim.config.models import SettleConfig
 from bedsim.engine.contacts import COLLISION_MODEL_CODES
 from bedsim.engine.drag import DRAG_LAW_CODES
+from bedsim.engine.drift import drift
+from bedsim.engine.enduring import resolve_enduring_contacts
+from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.state import MOBILE, counters_dict, make_grains, make_physics
-from bedsim.engine.step import release, run_grain_steps
+from bedsim.engine.step import kick_all, release, run_grain_steps
 from bedsim.errors import BedsimError
 
 RELEASE_SOLID_FRACTION = 0.08
@@ -101,6 +105,17 @@ LOOP_STATE = ("released", "steps", "batch_steps", "expected_total", "wall_time_s
 """What ``Settling.saved`` holds beside the grains: the grains released, steps taken in
 all and in the batch under way, the expected final count (progress), the wall time
 spent (s) and the random generator's state (JSON text of ``bit_generator.state``)."""
+
+
+def compile_plan(grains, physics):
+    """``compile_ahead.start``'s arguments for the settling step: its loop, the drift
+    (the helper's), and the kernels the loop calls besides the drift, the release of
+    new grains first, each with the argument types it is called with."""
+    g, p = grains, physics
+    real = numba.types.float64
+    ahead = [(release, (g, 0, np.empty((1, 3)), 1)), (kick_all, (g, p, real)), (resolve_enduring_contacts, (g, p)),
+             (deposit_slow_clusters, (g, p, g.scratch_flags))]
+    return run_grain_steps, (g, p, 1, 1), (drift, (g, p, real)), ahead
 
 
 class Settling:
@@ -206,7 +221,7 @@ class Settling:
         max_batch_steps = int(MAX_SETTLE_TIME_PER_BATCH / dt)
         partial_after_steps = int(PARTIAL_JAMS_AFTER / dt)
         stalled_physics = self.physics._replace(partial_jams=True)
-        step_compile = compile_ahead.grain_step(grains, self.physics)
+        step_compile = compile_ahead.start(*compile_plan(grains, self.physics))
         if step_compile is not None:
             step_compile.finish()
         while True:

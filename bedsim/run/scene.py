@@ -18,15 +18,25 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
+from bedsim import compile_ahead
 from bedsim.bed.arrays import BedArrays
+from bedsim.compile_ahead import StepCompile
 from bedsim.config.run_models import STANDARD_GRAVITY
 from bedsim.engine.contacts import COLLISION_MODEL_CODES
 from bedsim.engine.drag import DRAG_LAW_CODES
+from bedsim.engine.drift import drift
+from bedsim.engine.enduring import resolve_enduring_contacts
 from bedsim.engine.features import Features, combined, make_features
-from bedsim.engine.surface_flow import SurfaceFlow, make_surface_flow
+from bedsim.engine.jam import deposit_slow_clusters
 from bedsim.engine.layer import static_bed_layer_velocity
+from bedsim.engine.shelter import (
+    mark_previous_wakes,
+    mark_wakes,
+    update_mobile_exposures,
+)
 from bedsim.engine.state import (
     MOBILE,
     REST_TIME,
@@ -37,9 +47,18 @@ from bedsim.engine.state import (
     make_grains,
     make_physics,
 )
-from bedsim.engine.transport import run_transport_steps_tracking, run_transport_steps, prepare
-from bedsim import compile_ahead
-from bedsim.compile_ahead import StepCompile
+from bedsim.engine.step import kick_all
+from bedsim.engine.surface_flow import SurfaceFlow, make_surface_flow
+from bedsim.engine.transport import (
+    _NO_RECORDS,
+    accumulate,
+    flow_and_entrainment,
+    prepare,
+    process_changed,
+    run_transport_steps,
+    run_transport_steps_tracking,
+    update_flagged,
+)
 
 GRID_HEADROOM_DIAMETERS = 25.0
 """Cell layers above the bed's top, in largest diameters: room for saltating grains (1)."""
@@ -131,6 +150,21 @@ def _released_grains(bed: BedArrays, diameters, release_height, length_x, length
     return pos
 
 
+def compile_plan(grains, physics, flow, tracked):
+    """``compile_ahead.start``'s arguments for a transport scene's step: its loop, the
+    drift (the helper's), and the kernels the step calls besides the drift, in the
+    order it calls them, each with the argument types the step gives it."""
+    g, p, f = grains, physics, flow
+    real, last_pass = numba.types.float64, numba.types.literal(False)  # update_flagged is typed on its literal
+    # the wakes' kernels too where sheltering is compiled out: numba types both arms of
+    # an ``is None`` test (so compiles what they call) before the optimiser drops one
+    ahead = [(kick_all, (g, p, real)), (mark_previous_wakes, (g, f)), (resolve_enduring_contacts, (g, p)),
+             (deposit_slow_clusters, (g, p, g.scratch_flags)), (process_changed, (g, p, f)), (mark_wakes, (g, f)),
+             (update_flagged, (g, p, f, last_pass)), (update_mobile_exposures, (g, f)),
+             (flow_and_entrainment, (g, p, f)), (accumulate, (g, f))]
+    return run_transport_steps_tracking, (g, p, f, 0, 1, 2, tracked, _NO_RECORDS), (drift, (g, p, real)), ahead
+
+
 def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None = None) -> Scene:
     """Engine state for ``config`` (a RunConfig) over ``bed``, whose spec (BedSpec) is ``bed_spec``.
 
@@ -193,7 +227,7 @@ def build_scene(config, bed: BedArrays, bed_spec, *, features: Features | None =
                      thickness_floor=floor, shelter_length=config.shelter.length, d_max=d_max, entrainable=entrainable,
                      exposure_height=config.shelter.exposure_height or 0.0,
                      exposed_casters=config.shelter.casters == "exposed", features=features)
-    step_compile = compile_ahead.transport_step(grains, physics, flow, tracked)
+    step_compile = compile_ahead.start(*compile_plan(grains, physics, flow, tracked))
     prepare(grains, physics, flow)
     tau_star = stress / ((rho_s - fluid.density) * STANDARD_GRAVITY * d50)
     equilibrium = math.nan
