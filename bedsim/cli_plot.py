@@ -129,10 +129,11 @@ def plot_sensitivity(
     overwrite: Overwrite = False,
 ) -> None:
     """phi against tau*, one line per value of --by over one bed (or the mean over the
-    beds of several --bed-seed, with its standard error across them), the other
+    beds of several --bed-seed, with its standard error across them: where every value
+    was run, over the beds run at every value, as the report compares them), the other
     parameter held at its given value."""
     from bedsim.plot.figures import sensitivity_figure
-    from bedsim.report.series import PARAMETERS, series_points
+    from bedsim.report.series import PARAMETERS, sensitivity_lines
 
     if by not in PARAMETERS:
         raise BedsimError(f"--by {by}: must be one of {', '.join(PARAMETERS)}")
@@ -140,10 +141,8 @@ def plot_sensitivity(
     table = _series(series)
     held = {"restitution": restitution, "shelter_length": shelter_length}
     held.pop(by)
-    values = sorted({round(float(v), 9) for v in table[by].values})
     seeds = _bed_seeds(bed_seed)
-    lines = {value: series_points(table, bed_seeds=seeds, **held, **{by: value}) for value in values}
-    lines = {value: points for value, points in lines.items() if points}
+    lines = sensitivity_lines(table, by, held, seeds)
     if not lines:
         beds = f"the bed of seed {seeds[0]}" if len(seeds) == 1 else f"the beds of seeds {', '.join(map(str, seeds))}"
         raise BedsimError(f"{' '.join(map(str, series))}: no run over {beds} "

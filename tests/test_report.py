@@ -15,6 +15,7 @@ from bedsim.report.series import (
     law_ratios,
     log_slopes,
     sensitivity,
+    sensitivity_lines,
     series_points,
     step_study,
     transport_threshold,
@@ -112,6 +113,19 @@ def test_sensitivity_over_several_beds_is_the_mean_over_the_beds_run_at_every_va
     text = series_report(table(rows + [(0.1, 0.5, 8.0, 7, 0.03), (0.1, 0.5, 8.0, 8, 0.05)]), bed_seed=[7, 8, 9])
     assert "### Sensitivity to restitution (shelter_length = 8; mean of beds 7, 8)" in text
     assert "| 0.1 | 0.03 ± 0.01 | 0.04 ± 0.01 | 0.06 ± 0.01 | 69 % | 2 | 2 |" in text
+
+
+def test_the_sensitivity_figure_s_lines_take_the_beds_the_report_compares() -> None:
+    rows = [(0.1, 0.2, 8.0, 7, 0.02), (0.1, 0.2, 8.0, 8, 0.04), (0.1, 0.2, 8.0, 9, 0.9),
+            (0.1, 0.7, 8.0, 7, 0.05), (0.1, 0.7, 8.0, 8, 0.07),  # bed 9 not run at Rn 0.7
+            (0.3, 0.2, 8.0, 7, 0.5), (0.3, 0.2, 8.0, 9, 0.7)]  # 0.3: Rn 0.2 only
+    lines = sensitivity_lines(table(rows), "restitution", {"shelter_length": 8.0}, [7, 8, 9])
+    low, only = lines[0.2]
+    (high,) = lines[0.7]
+    (row,) = sensitivity(table(rows), "restitution", {"shelter_length": 8.0}, [7, 8, 9])
+    assert low.phi_runs == {7: 0.02, 8: 0.04} and low.phi_mean == pytest.approx(row.phi[0.2])
+    assert low.phi_error == pytest.approx(row.errors[0.2]) and high.phi_mean == pytest.approx(row.phi[0.7])
+    assert only.tau_star == 0.3 and only.phi_mean == pytest.approx(0.6), "not run at every value: its own beds"
 
 
 def test_the_report_states_threshold_slope_ratios_and_sensitivities() -> None:

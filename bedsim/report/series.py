@@ -23,7 +23,7 @@ from bedsim.laws import evaluate_laws
 from bedsim.stats import standard_error_of_mean
 
 __all__ = ["SeriesPoint", "series_points", "select_runs", "transport_threshold", "log_slopes",
-           "high_stress_slope", "law_ratios", "Sensitivity", "sensitivity", "PHI_FLOOR",
+           "high_stress_slope", "law_ratios", "Sensitivity", "sensitivity", "sensitivity_lines", "PHI_FLOOR",
            "PAPER_LAWS", "HIGH_STRESS_FROM", "PARAMETERS", "MATCH", "main_step", "StepRung",
            "step_study"]
 
@@ -235,6 +235,25 @@ def sensitivity(series: xr.Dataset, parameter: str, base: dict[str, float],
         ratio = high / low if low > 0 else (math.inf if high > 0 else math.nan)
         result.append(Sensitivity(tau, ordered, spread, errors, tuple(beds), ratio))
     return result
+
+
+def sensitivity_lines(series: xr.Dataset, parameter: str, base: dict[str, float],
+                      bed_seeds: Iterable[int]) -> dict[float, list[SeriesPoint]]:
+    """One line of points (``series_points``) per value of ``parameter``, the others held
+    at ``base``, over the beds of ``bed_seeds``. At each tau* where every value was run
+    (the rows of ``sensitivity``) each point is the mean over the beds run at every
+    value there, as the report compares them; elsewhere over the value's own beds."""
+    values = np.unique(np.round(series[parameter].values.astype(float), 9))
+    lines = {float(v): series_points(series, bed_seeds=bed_seeds, **base, **{parameter: float(v)}) for v in values}
+    common = {row.tau_star: row for row in sensitivity(series, parameter, base, list(bed_seeds))}
+    for value, points in lines.items():
+        for k, point in enumerate(points):
+            row = common.get(round(point.tau_star, 12))
+            if row is None or len(row.beds) < 2 or set(point.phi_runs) == set(row.beds):
+                continue
+            runs = {bed: point.phi_runs[bed] for bed in row.beds}
+            points[k] = SeriesPoint(point.tau_star, row.phi[value], row.errors[value], "beds", runs)
+    return {value: points for value, points in lines.items() if points}
 
 
 @dataclass(frozen=True)
