@@ -11,7 +11,8 @@ same either way (no fastmath: linking compiled code or inlining it gives the sam
 results), so runs are the same bit for bit; only the wall time of a cold start falls.
 
 Nothing is started when the step is in the cache already (a warm start pays one look
-at the cache, about 30 ms), on a machine with one core, or with ``BEDSIM_COMPILE_HELPER=0``.
+at the cache, about 30 ms), when its drift is (another step compiled the same one), on
+a machine with one core, or with ``BEDSIM_COMPILE_HELPER=0``.
 A helper that fails or is killed costs nothing but the time: the step then compiles
 the drift itself, as it would have without one.
 """
@@ -92,9 +93,9 @@ def start(top, top_args: Sequence[Any], helper: tuple[Any, Sequence[Any]],
     process, and, at ``StepCompile.finish``, each (kernel, args) of ``ahead`` here. None
     (nothing to do ahead) when ``top`` is cached already, with one core, or with
     BEDSIM_COMPILE_HELPER=0."""
-    if os.environ.get(HELPER_ENV, "1") == "0" or _cores() < 2 or is_cached(top, top_args):
-        return None
     kernel, args = helper
+    if os.environ.get(HELPER_ENV, "1") == "0" or _cores() < 2 or is_cached(top, top_args) or is_cached(kernel, args):
+        return None
     payload = pickle.dumps((numba.config.CACHE_DIR, kernel.__module__, kernel.__name__, _signature(args)))
     process = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

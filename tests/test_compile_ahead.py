@@ -67,13 +67,15 @@ def test_a_helper_compiles_a_kernel_into_the_cache_and_the_caller_links_it_from_
     assert is_cached(toy.outer, (1.5,))
 
 
-def test_nothing_is_started_for_a_cached_step_on_one_core_or_when_switched_off(toy, monkeypatch):
+def test_nothing_is_started_for_a_cached_step_or_drift_on_one_core_or_when_switched_off(toy, monkeypatch):
     monkeypatch.setattr(compile_ahead, "_cores", lambda: 1)
     assert start(toy.outer, (1.5,), (toy.inner, (1.5,)), []) is None
     monkeypatch.setattr(compile_ahead, "_cores", lambda: 2)
     monkeypatch.setenv(compile_ahead.HELPER_ENV, "0")
     assert start(toy.outer, (1.5,), (toy.inner, (1.5,)), []) is None
     monkeypatch.delenv(compile_ahead.HELPER_ENV)
+    toy.inner(4.0)
+    assert start(toy.outer, (4.0,), (toy.inner, (4.0,)), []) is None, "the helper's kernel is cached already"
     toy.outer(2.0)
     assert start(toy.outer, (2.0,), (toy.inner, (2.0,)), []) is None
 
