@@ -14,7 +14,9 @@ Nothing is started when the step is in the cache already (a warm start pays one 
 at the cache, about 30 ms), when its drift is (another step compiled the same one), on
 a machine with one core, or with ``BEDSIM_COMPILE_HELPER=0``.
 A helper that fails or is killed costs nothing but the time: the step then compiles
-the drift itself, as it would have without one.
+the drift itself, as it would have without one. A helper whose run is killed exits
+within PARENT_POLL_S; numba writes each cache entry under a temporary name first, so
+neither leaves a torn entry.
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ __all__ = ["StepCompile", "start", "is_cached", "HELPER_ENV"]
 
 HELPER_ENV = "BEDSIM_COMPILE_HELPER"
 """Set to 0 to compile every step in this process alone."""
+
+PARENT_POLL_S = 0.2
+"""How often a helper looks whether the process that started it is still there (s)."""
 
 HELPER_WAIT_S = 900.0
 """Longest wait for the helper (s); a compile takes well under a minute on this machine kind."""
@@ -96,7 +101,8 @@ def start(top, top_args: Sequence[Any], helper: tuple[Any, Sequence[Any]],
     kernel, args = helper
     if os.environ.get(HELPER_ENV, "1") == "0" or _cores() < 2 or is_cached(top, top_args) or is_cached(kernel, args):
         return None
-    payload = pickle.dumps((numba.config.CACHE_DIR, kernel.__module__, kernel.__name__, _signature(args)))
+    payload = pickle.dumps((os.getpid(), numba.config.CACHE_DIR, kernel.__module__, kernel.__name__,
+                            _signature(args)))
     process = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -107,13 +113,28 @@ def start(top, top_args: Sequence[Any], helper: tuple[Any, Sequence[Any]],
     return StepCompile(process, [(k, _signature(a)) for k, a in ahead])
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Exit this process (status 1) as soon as its parent is no longer ``parent``: a
+    helper whose run was killed stops compiling for nobody."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="bedsim-helper-parent-watch", daemon=True).start()
+
+
 def _compile_from_stdin() -> int:
     """The helper: compile the kernel named on stdin into the numba cache."""
     import importlib
 
     import bedsim.engine.jit  # noqa: F401  (it points numba's cache at bedsim's folder)
 
-    cache_dir, module, name, signature = pickle.loads(sys.stdin.buffer.read())
+    parent, cache_dir, module, name, signature = pickle.loads(sys.stdin.buffer.read())
+    _exit_with_parent(parent)
     dispatcher = getattr(importlib.import_module(module), name)
     if numba.config.CACHE_DIR != cache_dir:  # another cache than its caller's: of no use
         return 1

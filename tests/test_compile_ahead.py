@@ -6,8 +6,10 @@ for the very signatures the steps call them with, so none is compiled twice."""
 from __future__ import annotations
 
 import importlib
+import subprocess
 import sys
 import textwrap
+import time
 
 import numba
 import pytest
@@ -91,6 +93,15 @@ def test_a_helper_that_fails_costs_only_time(toy, monkeypatch):
 
 PROFILE_HOOKS = (profile.tick, profile.tock, profile.book)
 """The profile's hooks (empty in a run's step), left to the step's compile."""
+
+
+def test_a_helper_exits_when_the_process_that_started_it_is_gone():
+    # a parent pid that is not this child's parent: the watch sees it gone at once
+    code = ("import time; from bedsim.compile_ahead import _exit_with_parent; "
+            "_exit_with_parent(1); time.sleep(30)")
+    started = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], timeout=60)
+    assert done.returncode == 1 and time.monotonic() - started < 20
 
 
 def _calls(step, args) -> dict:
