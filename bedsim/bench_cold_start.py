@@ -72,23 +72,28 @@ SMALL_BED = {"bed": {"grain_count": 600, "length_x": 0.03, "length_y": 0.03, "se
 """The bed the transport scenes are built over (the suite's small bed)."""
 
 
-def compile_case(case: str, bed_path: str) -> None:
+def compile_case(case: str, bed_path: str) -> dict[str, bool]:
     """Compile (cold cache: build and advance one step) the scene ``case`` of SCENES over
-    the bed file ``bed_path``; the settling step by settling 100 grains."""
+    the bed file ``bed_path``, or the settling step by settling 100 grains. Returns the
+    processes compiled into the step (``engine.features.describe``; the settling step:
+    {"settling": True})."""
     from bedsim.bed.settle import Settling
     from bedsim.bed.store import read_bed
     from bedsim.config.models import SettleConfig
     from bedsim.config.run_models import RunConfig
+    from bedsim.engine.features import describe
+    from bedsim.run.scene import scene_features
     from bedsim.sweep.execute import compile_scene
 
     tables = SCENES[case]
     if tables is None:
         Settling(SettleConfig.model_validate({"bed": {"grain_count": 100, "length_x": 0.03,
                                                       "length_y": 0.03}})).run()
-        return
+        return {"settling": True}
     arrays, _ = read_bed(bed_path)
     config = RunConfig.model_validate({"bed": {"path": bed_path}, **tables})
     compile_scene(config, arrays, SettleConfig.model_validate(SMALL_BED).bed)
+    return describe(scene_features(config))
 
 
 def cold_compile(case: str, bed_path: Path, helper: bool, folder: Path) -> dict[str, float]:
