@@ -77,7 +77,12 @@ class StepCompile:
         cache; the step's own compile (its first call) then links it from there."""
         try:
             for dispatcher, signature in self.ahead:
-                dispatcher.compile(signature)
+                try:
+                    dispatcher.compile(signature)
+                except numba.core.errors.TypingError:
+                    # a plan that no longer matches its step (tests/test_compile_ahead.py
+                    # keeps them matched) costs time, not the run: the step compiles it
+                    continue
             self.helper.wait(timeout=HELPER_WAIT_S)
         except subprocess.TimeoutExpired:
             pass
@@ -96,7 +101,8 @@ def start(top, top_args: Sequence[Any], helper: tuple[Any, Sequence[Any]],
     """Start compiling the step whose compiled entry is ``top`` (called with
     ``top_args``): ``helper`` (a kernel and its args; a step's drift) in a helper
     process, and, at ``StepCompile.finish``, each (kernel, args) of ``ahead`` here. None
-    (nothing to do ahead) when ``top`` is cached already, with one core, or with
+    (nothing to do ahead) when ``top`` or the helper's kernel is cached already (steps
+    that share a drift: the second loads it), with one core, or with
     BEDSIM_COMPILE_HELPER=0."""
     kernel, args = helper
     if os.environ.get(HELPER_ENV, "1") == "0" or _cores() < 2 or is_cached(top, top_args) or is_cached(kernel, args):

@@ -82,10 +82,11 @@ def test_nothing_is_started_for_a_cached_step_or_drift_on_one_core_or_when_switc
     assert start(toy.outer, (2.0,), (toy.inner, (2.0,)), []) is None
 
 
-def test_a_helper_that_fails_costs_only_time(toy, monkeypatch):
+def test_a_helper_that_fails_or_a_stale_plan_costs_only_time(toy, monkeypatch):
     monkeypatch.setattr(compile_ahead, "_cores", lambda: 2)
     monkeypatch.setattr(numba.config, "CACHE_DIR", numba.config.CACHE_DIR + "-elsewhere")
-    compiling = start(toy.outer, (3.0,), (toy.inner, (3.0,)), [(toy.inner, (3.0,))])
+    # and a plan that no longer types (inner of a string) is passed over, not raised
+    compiling = start(toy.outer, (3.0,), (toy.inner, (3.0,)), [(toy.inner, ("x",)), (toy.inner, (3.0,))])
     compiling.finish()
     assert compiling.helper.returncode == 1, "a helper with another cache folder compiles nothing"
     assert toy.outer(3.0) == pytest.approx(1.0 + sum(3.0**k for k in range(20)))
