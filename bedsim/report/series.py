@@ -243,8 +243,8 @@ def sensitivity_lines(series: xr.Dataset, parameter: str, base: dict[str, float]
     at ``base``, over the beds of ``bed_seeds``. At each tau* where every value was run
     (the rows of ``sensitivity``) each point is the mean over the beds run at every
     value there, as the report compares them; elsewhere over the value's own beds."""
-    values = np.unique(np.round(series[parameter].values.astype(float), 9))
-    lines = {float(v): series_points(series, bed_seeds=bed_seeds, **base, **{parameter: float(v)}) for v in values}
+    values = sorted({round(float(v), 9) for v in series[parameter].values})  # keyed as ``sensitivity`` keys them
+    lines = {v: series_points(series, bed_seeds=bed_seeds, **base, **{parameter: v}) for v in values}
     common = {row.tau_star: row for row in sensitivity(series, parameter, base, list(bed_seeds))}
     for value, points in lines.items():
         for k, point in enumerate(points):
