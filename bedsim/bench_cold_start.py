@@ -45,18 +45,24 @@ def _children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def cold_run(helper: bool, folder: Path) -> dict[str, float]:
-    """One ``bedsim run`` of the demo with an empty numba cache under ``folder``: its
-    wall and CPU seconds."""
+def _timed_child(args: list[str], cwd: Path, folder: Path, helper: bool, what: str) -> dict[str, float]:
+    """``python ARGS`` in ``cwd`` with an empty numba cache under ``folder`` and the
+    compile helper on or off: its wall and CPU seconds (its children's included)."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(folder / "numba"), "BEDSIM_COMPILE_HELPER": "1" if helper else "0"}
     cpu = _children_cpu_s()
     started = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "bedsim", "run", str(CONFIG), "--out", str(folder / "demo"),
-                           "--overwrite"], cwd=ROOT, env=env, capture_output=True, text=True)
+    done = subprocess.run([sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - started
     if done.returncode != 0:
-        raise SystemExit(f"bench_cold_start: bedsim run failed: {done.stderr.strip().splitlines()[-1:]}")
+        raise SystemExit(f"bench_cold_start: {what} failed: {done.stderr.strip().splitlines()[-1:]}")
     return {"wall_s": wall, "cpu_s": _children_cpu_s() - cpu}
+
+
+def cold_run(helper: bool, folder: Path) -> dict[str, float]:
+    """One ``bedsim run`` of the demo with an empty numba cache under ``folder``: its
+    wall and CPU seconds."""
+    args = ["-m", "bedsim", "run", str(CONFIG), "--out", str(folder / "demo"), "--overwrite"]
+    return _timed_child(args, ROOT, folder, helper, "bedsim run")
 
 
 SCENES = {
@@ -98,16 +104,8 @@ def compile_case(case: str, bed_path: str) -> dict[str, bool]:
 
 def cold_compile(case: str, bed_path: Path, helper: bool, folder: Path) -> dict[str, float]:
     """``compile_case`` in a fresh process with an empty numba cache under ``folder``."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(folder / "numba"), "BEDSIM_COMPILE_HELPER": "1" if helper else "0"}
     code = "import sys; from bedsim.bench_cold_start import compile_case; compile_case(sys.argv[1], sys.argv[2])"
-    cpu = _children_cpu_s()
-    started = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", code, case, str(bed_path)], cwd=folder, env=env,
-                          capture_output=True, text=True)
-    wall = time.perf_counter() - started
-    if done.returncode != 0:
-        raise SystemExit(f"bench_cold_start: compiling {case} failed: {done.stderr.strip().splitlines()[-1:]}")
-    return {"wall_s": wall, "cpu_s": _children_cpu_s() - cpu}
+    return _timed_child(["-c", code, case, str(bed_path)], folder, folder, helper, f"compiling {case}")
 
 
 def scene_table() -> None:

@@ -31,3 +31,15 @@ def test_the_scene_table_names_four_different_steps():
 @pytest.mark.parametrize("case", sorted(SCENES))
 def test_each_case_of_the_scene_table_compiles_and_runs_the_step_it_names(small_bed, case):
     assert compile_case(case, str(small_bed.path)) == COMPILED[case]
+
+
+def test_a_timed_child_gets_an_empty_cache_of_its_own_and_the_helper_switch(tmp_path):
+    from bedsim.bench_cold_start import _timed_child
+
+    code = ("import os, pathlib; pathlib.Path('seen.txt').write_text("
+            "os.environ['NUMBA_CACHE_DIR'] + ' ' + os.environ['BEDSIM_COMPILE_HELPER'])")
+    timed = _timed_child(["-c", code], tmp_path, tmp_path, False, "a look")
+    assert (tmp_path / "seen.txt").read_text() == f"{tmp_path / 'numba'} 0"
+    assert timed["wall_s"] > 0.0 and timed["cpu_s"] >= 0.0
+    with pytest.raises(SystemExit, match="a look failed"):
+        _timed_child(["-c", "raise SystemExit(3)"], tmp_path, tmp_path, True, "a look")
