@@ -11,30 +11,23 @@ its 27 cells to build it again (every step today).
 """
 
 import os
-import sys
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from bedsim.bench_profile import _config
+from bedsim.engine.cells import Geometry
 from bedsim.engine.state import MOBILE
-from bedsim.run.bedsource import obtain_bed
-from bedsim.run.scene import build_scene
 from bedsim.run.simulation import Simulation
+from study_scene import spun_up_scene
 
 SKINS = (0.5e-3, 1e-3, 2e-3, 4e-3)
 
 
 def main():
-    small = os.environ.get("SMALL", "1") == "1"
     steps = int(os.environ.get("STEPS", "100"))
-    spin = float(os.environ.get("SPIN", "0.5" if small else "2"))
-    config = _config("newton", small)
-    stored = obtain_bed(config, say=lambda t: print(t, file=sys.stderr))
-    sc = build_scene(config, stored.arrays, stored.spec)
-    g, p = sc.grains, sc.physics
-    Simulation.stretch(sc, round(spin / p.time_step)).run()
-    lx, ly = g.geometry[3], g.geometry[4]
+    sc, small = spun_up_scene()
+    g = sc.grains
+    lx, ly = g.geometry[Geometry.LX], g.geometry[Geometry.LY]
     played = np.flatnonzero(g.in_play)
     positions, moving = [], []
     for _ in range(steps + 1):

@@ -18,20 +18,16 @@ keeping them up to date in a run is not measured here.
 """
 
 import os
-import sys
 import time
 
 import numpy as np
 from numba import njit
 
-from bedsim.bench_profile import _config
 from bedsim.engine.cells import Geometry, neighbour_cells
 from bedsim.engine.geometry import contact_time, minimum_image
 from bedsim.engine.stack import stack_vector
 from bedsim.engine.state import MOBILE
-from bedsim.run.bedsource import obtain_bed
-from bedsim.run.scene import build_scene
-from bedsim.run.simulation import Simulation
+from study_scene import spun_up_scene
 
 MARGIN, FACTOR = 1e-7, 1.01
 
@@ -141,14 +137,9 @@ def columns(g):
 
 
 def main():
-    small = os.environ.get("SMALL", "1") == "1"
     rounds = int(os.environ.get("ROUNDS", "5"))
-    spin = float(os.environ.get("SPIN", "0.5" if small else "2"))
-    config = _config("newton", small)
-    stored = obtain_bed(config, say=lambda t: print(t, file=sys.stderr))
-    sc = build_scene(config, stored.arrays, stored.spec)
+    sc, small = spun_up_scene()
     g, p = sc.grains, sc.physics
-    Simulation.stretch(sc, round(spin / p.time_step)).run()
     mobile = g.mobile[: g.n_mobile[0]].copy()
     assert np.all(g.t_local[mobile] == 0.0)
     r_max = 0.5 * g.diameter[g.cell >= 0].max()
