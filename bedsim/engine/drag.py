@@ -59,11 +59,18 @@ def drag_cd_re(reynolds, law):
             return 24.0, 0.0
         p = re**0.687
         return 24.0 * (1.0 + 0.15 * p), 24.0 * 0.15 * 0.687 * p / re
-    # Clift & Gauvin: second term 0.42 Re / (1 + 42500 Re^-1.16) = 0.42 Re^2.16 / (Re^1.16 + 42500)
     if re <= 0.0:
         return 24.0, 0.0
-    p = re**0.687
-    q = re**1.16
+    return clift_gauvin_cd_re(re, re**0.687, re**1.16)
+
+
+@kernel
+def clift_gauvin_cd_re(re, p, q):
+    """Clift & Gauvin's Cd * Re and d(Cd Re)/dRe at Reynolds number ``re`` > 0, given its
+    powers p = re^0.687 and q = re^1.16 (all dimensionless).
+
+    The second term 0.42 Re / (1 + 42500 Re^-1.16) is written 0.42 Re^2.16 / (Re^1.16 + 42500).
+    """
     num = 0.42 * re * q
     den = q + 42500.0
     cd_re = 24.0 * (1.0 + 0.15 * p) + num / den

@@ -12,7 +12,7 @@ The factored powers round differently, so the form would change every run at rou
 import time
 import numpy as np
 from numba import njit
-from bedsim.engine.drag import DRAG_CLIFT_GAUVIN
+from bedsim.engine.drag import DRAG_CLIFT_GAUVIN, clift_gauvin_cd_re
 from bedsim.engine.layer import static_bed_drag
 
 RHO, NU = 1000.0, 1e-6
@@ -36,14 +36,7 @@ def factored_sum(diameter, exposure, u, rho, nu, kp, kq, kc):
     slope = 0.0
     for i in range(diameter.shape[0]):
         re = kc[i] * u
-        p = kp[i] * up
-        q = kq[i] * uq
-        num = 0.42 * re * q
-        den = q + 42500.0
-        cd_re = 24.0 * (1.0 + 0.15 * p) + num / den
-        d_num = 0.42 * 2.16 * q
-        d_den = 1.16 * q / re
-        d_cd_re = 24.0 * 0.15 * 0.687 * p / re + (d_num * den - num * d_den) / (den * den)
+        cd_re, d_cd_re = clift_gauvin_cd_re(re, kp[i] * up, kq[i] * uq)
         d = diameter[i]
         c = rho * np.pi / 6.0 * d**3 * 0.75 * nu / (d * d)
         wx = exposure[i] * u
