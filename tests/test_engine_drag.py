@@ -9,6 +9,7 @@ from bedsim.engine.drag import (
     DRAG_CLIFT_GAUVIN,
     DRAG_SCHILLER_NAUMANN,
     DRAG_STOKES,
+    clift_gauvin_cd_re,
     drag_cd_re,
     drag_coefficient,
     drag_inertia,
@@ -33,6 +34,20 @@ def test_drag_laws_match_published_values():
     # Clift & Gauvin at Re = 1e4: 24e-4 (1 + 0.15 * 559.8) = 0.20394; 1e4^-1.16 = 2.2909e-5,
     # 0.42 / (1 + 0.97363) = 0.21278; sum 0.41672
     assert drag_coefficient(1.0e4, DRAG_CLIFT_GAUVIN) == pytest.approx(0.41672, rel=1e-4)
+
+
+@pytest.mark.parametrize("re", [1e-3, 0.7, 12.0, 480.0, 2.5e4, 3e5])
+def test_clift_gauvin_from_its_powers_is_the_published_law(re):
+    # Cd = 24/Re (1 + 0.15 Re^0.687) + 0.42 / (1 + 42500 Re^-1.16), from the two powers;
+    # drag_cd_re takes them and is the same arithmetic, bit for bit
+    cd_re, slope = clift_gauvin_cd_re(re, re**0.687, re**1.16)
+    assert cd_re / re == pytest.approx(24.0 / re * (1.0 + 0.15 * re**0.687) + 0.42 / (1.0 + 42500.0 * re**-1.16),
+                                       rel=1e-13)
+    assert (cd_re, slope) == drag_cd_re(re, DRAG_CLIFT_GAUVIN)
+    h = 1e-6 * re
+    up, down = clift_gauvin_cd_re(re + h, (re + h) ** 0.687, (re + h) ** 1.16), \
+        clift_gauvin_cd_re(re - h, (re - h) ** 0.687, (re - h) ** 1.16)
+    assert slope == pytest.approx((up[0] - down[0]) / (2 * h), rel=1e-6)
 
 
 @pytest.mark.parametrize("law", [DRAG_STOKES, DRAG_SCHILLER_NAUMANN, DRAG_CLIFT_GAUVIN])
