@@ -1,5 +1,5 @@
 """Compiling a step on two cores: the first run of a scene on a fresh machine
-(docs/performance.md: compiling).
+(docs/compiling.md).
 
 A cold numba cache makes the first run of a scene compile its step, the drift
 (``engine.drift.drift``) about 40 % of it. ``start`` shares the work out: a helper

@@ -45,7 +45,7 @@ EXPECTED = {
 }
 """The digests this engine gives: since the tie rule of ``prediction.predict`` (of two
 grains met at the same instant, the lower index is the partner), which changed two of
-them (docs/performance.md: the tie rule)."""
+them (docs/dense-transport-speed.md: the tie rule)."""
 
 
 def case_configs():
