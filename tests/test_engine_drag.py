@@ -43,11 +43,7 @@ def test_clift_gauvin_from_its_powers_is_the_published_law(re):
     cd_re, slope = clift_gauvin_cd_re(re, re**0.687, re**1.16)
     assert cd_re / re == pytest.approx(24.0 / re * (1.0 + 0.15 * re**0.687) + 0.42 / (1.0 + 42500.0 * re**-1.16),
                                        rel=1e-13)
-    assert (cd_re, slope) == drag_cd_re(re, DRAG_CLIFT_GAUVIN)
-    h = 1e-6 * re
-    up, down = clift_gauvin_cd_re(re + h, (re + h) ** 0.687, (re + h) ** 1.16), \
-        clift_gauvin_cd_re(re - h, (re - h) ** 0.687, (re - h) ** 1.16)
-    assert slope == pytest.approx((up[0] - down[0]) / (2 * h), rel=1e-6)
+    assert (cd_re, slope) == drag_cd_re(re, DRAG_CLIFT_GAUVIN)  # whose slope the next test checks
 
 
 @pytest.mark.parametrize("law", [DRAG_STOKES, DRAG_SCHILLER_NAUMANN, DRAG_CLIFT_GAUVIN])

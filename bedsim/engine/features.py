@@ -37,8 +37,8 @@ The switches (True: the process is in the step):
 - ``sheltering``: wakes and exposure (eq. 2.5). Off: every exposure stays 1.
 
 Not switches, because leaving them out saves compiling, not running
-(docs/compiling.md): collisions between moving grains, which a scene of one moving grain never
-reaches, and the energy audit, which counts collisions and contact solves that gain
+(docs/compiling.md): collisions between moving grains, which a scene of one moving grain
+never reaches, and the energy audit, which counts collisions and contact solves that gain
 kinetic energy (counter ``energy_gains``, read by ``bedsim check stability``) in every
 run, at no cost that a timing resolves. Each switch doubles the steps a set of scenes
 compiles; these two made the suite compile nine steps instead of five.

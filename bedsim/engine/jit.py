@@ -7,8 +7,8 @@ no numba runtime unless the kernel says ``allocates=True``.
 The runtime counts references to arrays. A kernel compiled with it takes a reference
 to every array it is given on entry and drops it on exit, and the engine's kernels are
 given the whole state: 38 arrays of ``Grains``, and the flow's, each time. On the event
-path that was a fifth of a prediction's time (docs/dense-transport-speed.md: where a call's time
-goes). A kernel without the runtime passes the same arrays by pointer and counts
+path that was a fifth of a prediction's time (docs/dense-transport-speed.md: where a
+call's time goes). A kernel without the runtime passes the same arrays by pointer and counts
 nothing; it cannot make an array on the heap (``np.empty``: numba refuses to compile
 it), so the small scratch arrays of the event loop live on the kernel's stack
 (``engine.stack``), and only the kernels that need arrays of a size known at run time

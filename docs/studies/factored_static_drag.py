@@ -20,7 +20,7 @@ RHO, NU = 1000.0, 1e-6
 
 @njit(cache=False)
 def factors(diameter, exposure, nu, kp, kq, kc):
-    """Per grain: (E d / nu)^0.687, (E d / nu)^1.16, E d / nu and the constant of F."""
+    """Per grain, k = E d / nu (1/(m/s)) and its powers k^0.687 and k^1.16."""
     for i in range(diameter.shape[0]):
         k = exposure[i] * diameter[i] / nu
         kp[i] = k**0.687

@@ -9,7 +9,8 @@ two ways, from the state at the start of a drift (every grain at t_local = 0):
 - ``scan_sorted``: the same arithmetic per candidate, over per-cell arrays: the moving
   grains of each cell, then its static grains from the highest down, stopping at the
   first static grain too low to be met before the drift ends (along z, by the margins of
-  docs/dense-transport-speed.md: 1.01 drifts and 0.1 um), below which every one is lower still.
+  docs/dense-transport-speed.md: 1.01 drifts and 0.1 um), below which every one is lower
+  still.
 
 Both must give the same partner and time for every contact within the drift. Printed:
 the candidates each tests per grain, and the time of a pass over every moving grain
